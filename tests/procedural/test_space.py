@@ -143,3 +143,31 @@ def test_excluded_combinations_are_never_seen():
     with pytest.raises(InputError):
         ParameterSpace([ContinuousParameter("w", 0.0, 1.0)], [DiscreteParameter("a", ("x",))],
                        exclude=[("z",)])
+
+
+def test_integer_parameters_are_sampled_as_equally_likely_integers():
+    from shapefam.procedural.space import ContinuousParameter as C
+    from shapefam.procedural.space import ParameterSpace
+
+    space = ParameterSpace((C("legs", 3.0, 6.0, "count"), C("size", 0.0, 1.0)), ())
+    assert space.parameter("legs").integer and not space.parameter("size").integer
+    legs = np.array([space.sample(i)["legs"] for i in range(4000)])
+    assert set(np.unique(legs)) == {3.0, 4.0, 5.0, 6.0}
+    freq = np.bincount(legs.astype(int) - 3) / len(legs)
+    assert np.all(np.abs(freq - 0.25) < 0.03)        # endpoints as likely as inner values
+    # labels normalize the built value exactly: integers map onto k / 3
+    assert np.allclose(space.normalize({"legs": 4.0, "size": 0.5})[0], 1 / 3)
+
+
+def test_integer_parameter_builds_rounded_and_round_trips_json():
+    from shapefam.procedural.space import ContinuousParameter as C
+    from shapefam.procedural.space import ParameterSpace
+
+    p = C("n", 0.0, 2.0, "count")
+    assert [p.built_value(v) for v in (-0.3, 0.49, 0.51, 1.8, 9.0)] == [0.0, 0.0, 1.0, 2.0, 2.0]
+    assert [p.from_uniform(u) for u in (0.0, 0.33, 0.34, 0.99, 1.0)] == [0.0, 0.0, 1.0, 2.0, 2.0]
+    space = ParameterSpace((p, C("x", 0.0, 1.0, "count", integer=False)), ())
+    again = ParameterSpace.from_dict(space.to_dict())
+    assert again.parameter("n").integer and not again.parameter("x").integer
+    with pytest.raises(InputError, match="integer bounds"):
+        C("m", 0.5, 2.0, "count")

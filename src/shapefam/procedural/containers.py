@@ -22,8 +22,8 @@ slicer prints their union), so a container is ready to 3D-print as STL. The shap
 determined by its parameters; the seed is recorded but changes nothing. Containers stand on y = 0
 and are upright along +Y.
 
-Counts (``rod_count``, ``leg_count``, ...) are continuous for learning and binned evenly over
-their range when building: ``handle_count`` in [0, 2] gives 0, 1, 2 handles for each third.
+Counts (``rod_count``, ``leg_count``, ...) are integer parameters: sampled as integers (each equally
+likely) and rounded when building, so a network's continuous prediction of 1.8 handles builds 2.
 """
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ CONTINUOUS = (
     C("neck_length", 0.05, 0.35, "fraction", description="straight neck of a vase, as a fraction of its height"),
     C("rim_thickness", 0.012, 0.04, "", description="tube radius of the rim"),
     C("rim_flare", 0.0, 0.12, "", description="how far the lip flares outward"),
-    C("handle_count", 0.0, 2.0, "count", description="0, 1 or 2 handles (binned)"),
+    C("handle_count", 0.0, 2.0, "count", description="0, 1 or 2 handles"),
     C("handle_height", 0.35, 0.8, "fraction", description="height of the handle centre on the body"),
     C("handle_size", 0.06, 0.22, "", description="how far a handle reaches out"),
     C("wall_thickness", 0.015, 0.05, "", description="shell thickness of a solid wall"),
@@ -63,11 +63,11 @@ CONTINUOUS = (
     C("panel_gap", 0.25, 0.65, "fraction", description="gap between panels, as a fraction of their pitch"),
     C("panel_taper", 0.5, 1.5, "ratio", description="top width / bottom width of a panel (trapezoid)"),
     C("strut_radius", 0.008, 0.022, "", description="radius of the struts between panels"),
-    C("band_count", 0.0, 3.0, "count", description="horizontal bands binding rods or panels (0-3, binned)"),
+    C("band_count", 0.0, 3.0, "count", description="horizontal bands binding rods or panels (0-3)"),
     C("foot_height", 0.04, 0.16, "", description="height of the base"),
-    C("fractal_depth", 1.0, 3.0, "count", description="recursion depth of the fractal base (1-3, binned)"),
+    C("fractal_depth", 1.0, 3.0, "count", description="recursion depth of the fractal base (1-3)"),
     C("fractal_spread", 0.3, 1.0, "fraction", description="branch spread of legs / spike size of Koch tiers"),
-    C("leg_count", 3.0, 6.0, "count", description="legs of a fractal base / sides of the Koch polygon (binned)"),
+    C("leg_count", 3.0, 6.0, "count", description="legs of a fractal base / sides of the Koch polygon"),
 )
 
 _WALL_PARAMS = {"solid": {"wall_thickness"},
@@ -95,11 +95,8 @@ SEGMENTS = 64   # around a revolved surface
 
 
 def _count(params: dict, name: str) -> int:
-    """Bin a count parameter evenly over its range: [lo, hi] -> lo, lo + 1, ..., hi."""
-    p = SPACE.parameter(name)
-    lo, hi = int(round(p.low)), int(round(p.high))
-    u = (params[name] - p.low) / (p.high - p.low)
-    return lo + min(int(u * (hi - lo + 1)), hi - lo)
+    """A count parameter as built: rounded to the nearest integer of its range."""
+    return int(SPACE.parameter(name).built_value(params[name]))
 
 
 def _smoothstep(x):
@@ -434,7 +431,7 @@ class ContainersRuleSet(RuleSet):
     """Vases, bowls and jars with solid, rod or panel walls on pedestal, fractal or Koch bases."""
 
     name = "containers"
-    version = "1"
+    version = "2"
     dimension = 3
     space = SPACE
     parts = PARTS

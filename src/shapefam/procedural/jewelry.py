@@ -270,7 +270,7 @@ class JewelryRuleSet(RuleSet):
     """
 
     name = "jewelry"
-    version = "1"
+    version = "2"
     dimension = 3
     space = _make_space()
     parts = ("body", "stone", "bail", "decoration")

@@ -143,7 +143,7 @@ def sample_parameters(ruleset, n: int, seed: int = 0, *, candidates: int = 16) -
         for rank, row in enumerate(pts):
             vec = defaults.copy()
             vec[mask] = row
-            params = space.denormalize(np.clip(vec, 0.0, 1.0), combo)
+            params = space.from_uniform(np.clip(vec, 0.0, 1.0), combo)
             out.append((space.validate(params), ci, rank))
     return out
 

@@ -52,6 +52,10 @@ class ContinuousParameter:
     default : float, optional
         Defaults to the middle of the range.
     description : str
+    integer : bool, optional
+        The shape uses the value rounded to an integer (a count); defaults to ``unit == "count"``.
+        Samples are drawn as integers, each equally likely, so a training label is the value the
+        shape was built with (a value inside a rounding bin cannot be read off the shape).
     """
 
     name: str
@@ -60,6 +64,7 @@ class ContinuousParameter:
     unit: str = ""
     default: float | None = None
     description: str = ""
+    integer: bool | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -73,10 +78,30 @@ class ContinuousParameter:
         if not low <= d <= high:
             raise InputError(f"default {d} outside [{low}, {high}]", field=self.name)
         object.__setattr__(self, "default", d)
+        integer = self.unit == "count" if self.integer is None else bool(self.integer)
+        object.__setattr__(self, "integer", integer)
+        if integer and not (low.is_integer() and high.is_integer()):
+            raise InputError(f"an integer parameter needs integer bounds, got [{low}, {high}]",
+                             field=self.name)
+
+    def built_value(self, value: float) -> float:
+        """The value the shape is built with: rounded (and clipped) for an integer parameter."""
+        if not self.integer:
+            return float(value)
+        return float(min(max(round(float(value)), self.low), self.high))
+
+    def from_uniform(self, u: float) -> float:
+        """Map a uniform sample ``u`` in [0, 1] to a value: linear, or for an integer parameter
+        one of its integers, each equally likely (even bins)."""
+        if not self.integer:
+            return self.low + float(u) * (self.high - self.low)
+        n = int(self.high - self.low) + 1
+        return self.low + min(int(float(u) * n), n - 1)
 
     def to_dict(self) -> dict:
         return {"name": self.name, "low": self.low, "high": self.high, "unit": self.unit,
-                "default": self.default, "description": self.description}
+                "default": self.default, "description": self.description,
+                "integer": self.integer}
 
 
 @dataclass(frozen=True)
@@ -371,8 +396,7 @@ class ParameterSpace:
     def sample(self, rng: np.random.Generator | int | None = None, discrete_values: Mapping | None = None) -> Params:
         """One uniform random parameter set; ``discrete_values`` fixes some or all discrete choices."""
         rng = np.random.default_rng(rng)
-        vec = rng.random(self.num_continuous)
-        out = self.denormalize(vec)
+        out = self.from_uniform(rng.random(self.num_continuous))
         fixed = dict(discrete_values or {})
         unknown = sorted(set(fixed) - set(self.discrete_names) - set(self.continuous_names))
         if unknown:
@@ -386,6 +410,15 @@ class ParameterSpace:
         if not combos:
             self._check_not_excluded({**{p.name: None for p in self.discrete}, **pinned})
         out.update(combos[int(rng.integers(len(combos)))] if self.discrete else {})
+        return out
+
+    def from_uniform(self, vec, discrete_values: Mapping | None = None) -> Params:
+        """(C,) uniform samples in [0, 1] -> parameters (:meth:`ContinuousParameter.from_uniform`:
+        linear, integers equally likely for integer parameters)."""
+        out = self.denormalize(vec, discrete_values)
+        for p, u in zip(self.continuous, np.asarray(vec, np.float64)):
+            if p.integer:
+                out[p.name] = p.from_uniform(u)
         return out
 
     def normalize(self, params: Mapping) -> np.ndarray:
