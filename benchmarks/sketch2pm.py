@@ -41,15 +41,11 @@ THESIS = {  # Tables 2.2-2.4 and 2.4.3 (their test sets; ours differ, see the re
 }
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
-    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 4000 "
-                   "--variants 1 --human-shapes 150 --minutes 42   (stopped by the budget after "
-                   "2877 shapes; its human-like part was replaced by the next line)",
-                   "python -m shapefam.sketch2pm.evaluate containers WORK/containers_h --parts human "
-                   "--human-shapes 80"],
-    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 4000 --variants 1 "
-                "--front-view-only --minutes 42   (stopped after 2603 shapes)",
-                "python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry_h --parts human "
-                "--human-shapes 80 --front-view-only"],
+    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 9000 "
+                   "--variants 1 --human-shapes 150 --minutes 14   (the 14-minute budget stopped "
+                   "it after 7701 shapes)"],
+    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 9000 --variants 1 "
+                "--human-shapes 150 --front-view-only --minutes 13   (stopped after 6480 shapes)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 2500 --variants 2 "
               "--human-shapes 150 --minutes 25",
               "python benchmarks/sketch2pm.py --work WORK data --ruleset trees --shapes 5000 "
@@ -105,21 +101,37 @@ def run_name(arch: str, size: int = MODEL_SIZE) -> str:
     return name if size == MODEL_SIZE else f"{name}_{size}"
 
 
-def cmd_train(args) -> None:
+def train_config(args):
+    """The TrainConfig of ``train`` (also how a model card spells its command)."""
     from shapefam.sketch2pm.config import TrainConfig
+
+    pretrain = {"pretrain": "tu-berlin", "pretrain_path": args.pretrain_path} if args.pretrain_path else {}
+    # one thread per run: two runs at once use both cores better than one run on two threads
+    return TrainConfig.fast(ruleset=args.ruleset, architecture=args.arch, image_size=args.size,
+                            epochs=args.epochs, patience=args.patience, num_threads=args.threads,
+                            seed=args.seed, lr_classification=args.lr_classification,
+                            lr_regression=args.lr_regression, batch_size=args.batch_size,
+                            val_fraction=args.val_fraction, **pretrain)
+
+
+def cmd_train(args) -> None:
     from shapefam.sketch2pm.train import train
 
     w = work_dir(args) / args.ruleset
     out = w / "runs" / run_name(args.arch, args.size)
     if out.exists() and not args.resume:
         shutil.rmtree(out)
-    # one thread: on this shared 2-core machine two threads measured 4-9x slower per image
-    cfg = TrainConfig.fast(ruleset=args.ruleset, architecture=args.arch, image_size=args.size,
-                           epochs=args.epochs, patience=args.patience, num_threads=args.threads,
-                           seed=args.seed, lr_classification=args.lr, lr_regression=args.lr)
     t = time.time()
-    run = train(cfg, data_dir(w, "train", args.size), out, resume=args.resume)
+    run = train(train_config(args), data_dir(w, "train", args.size), out, resume=args.resume)
     log.info("%s %s: %.0f s, %s", args.ruleset, args.arch, time.time() - t, run.final)
+
+
+def network_label(arch: str, cfg: dict, size: int) -> str:
+    """A table row's name for a trained network, from its training config."""
+    pre = {"none": "no pre-training", "tu-berlin": "TU-Berlin pre-training",
+           "imagenet": "ImageNet pre-training"}[cfg.get("pretrain", "none")]
+    kind = "two-branch CNN" if arch == "two_branch" else "single CNN (shared trunk)"
+    return f"{kind}, {pre}, {size} px"
 
 
 def cmd_ship(args) -> None:
@@ -180,7 +192,11 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "",
         f"* **Network**: {arch.replace('_', '-')} ({'thesis Fig. 2.1: separate regression and classification sub-networks' if arch == 'two_branch' else 'one shared trunk'}), "
         f"`{cfg['backbone']}` backbone, {ck['spec']['image_size']} x {ck['spec']['image_size']} input, "
-        f"no pre-training; weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB).",
+        + ("backbone pre-trained on TU-Berlin sketch classification "
+           "(`shapefam train tu-berlin --backbone compact --image-size 96 --epochs 5 --threads 1 "
+           "--seed 0`, 5.5 min, 22.6% validation accuracy over 250 categories)"
+           if cfg.get("pretrain") == "tu-berlin" else f"pre-training: {cfg.get('pretrain', 'none')}")
+        + f"; weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB).",
         f"* **Data**: synthetic line drawings of `{ruleset}` shapes from "
         f"`shapefam.sketch2pm.evaluate.generate_datasets` ({ds.manifest['num_shapes']} training "
         f"shapes, {len(ds)} sketches, {plan.get('variants', '?')} variant(s) per shape, "
@@ -192,12 +208,20 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + f"; then `python benchmarks/sketch2pm.py --work WORK data --ruleset {ruleset} "
         f"--resample-only` (64 px copies); training: `python benchmarks/sketch2pm.py --work WORK "
         f"train --ruleset {ruleset} --arch {arch} --size {ck['spec']['image_size']} --epochs "
-        f"{cfg['epochs']} --patience {cfg['patience']}`; shipping: `python benchmarks/sketch2pm.py "
+        f"{cfg['epochs']} --patience {cfg['patience']} --batch-size {cfg['batch_size']} "
+        f"--val-fraction {cfg['val_fraction']} --lr-classification {cfg['lr_classification']} "
+        f"--lr-regression {cfg['lr_regression']}"
+        + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
+        + "` (equivalently `shapefam train sketch2pm` with the same options); shipping: "
+        "`python benchmarks/sketch2pm.py "
         f"--work WORK ship --ruleset {ruleset} --size {ck['spec']['image_size']}`.",
-        f"* **Training**: AdamW, one-cycle, lr {cfg['lr_classification']}, batch {cfg['batch_size']}, "
+        f"* **Training**: AdamW, one-cycle, peak step rate {cfg['lr_classification']} (classification) / "
+        f"{cfg['lr_regression']} (regression), weight decay {cfg['weight_decay']}, dropout "
+        f"{cfg['dropout']}, batch {cfg['batch_size']}, "
         f"augmentation on, up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}), "
         f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
-        f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU ({cfg['num_threads']} thread).",
+        f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU ({cfg['num_threads']} "
+        "thread; another training ran on the other core).",
         "",
         "## Metrics",
         "",
@@ -225,6 +249,36 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # evaluation table
+
+
+def per_parameter_errors(rs, model, test_sets: dict, train_dir: Path) -> dict:
+    """Mean |pred - true| per continuous parameter (in range units) on each test set, beside
+    the error of always predicting the parameter's training mean (what a network that learned
+    nothing about it would score)."""
+    import torch
+
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.train import images_to_input
+
+    tr = SketchDataset(train_dir)
+    tb = tr.batch(np.arange(len(tr)))
+    tm = np.asarray(tb["mask"], bool)
+    mean = np.array([tb["continuous"][tm[:, j], j].mean() if tm[:, j].any() else 0.5
+                     for j in range(tm.shape[1])])
+    out = {}
+    for part, b in test_sets.items():
+        with torch.inference_mode():
+            pred = model(images_to_input(b["images"], model.spec.image_size)).continuous.numpy()
+        m = np.asarray(b["mask"], bool)
+        rows = {}
+        for j, p in enumerate(rs.space.continuous):
+            if m[:, j].any():
+                t = b["continuous"][m[:, j], j]
+                rows[p.name] = {"n": int(m[:, j].sum()),
+                                "error": float(np.abs(pred[m[:, j], j] - t).mean()),
+                                "mean_baseline": float(np.abs(mean[j] - t).mean())}
+        out[part] = rows
+    return out
 
 
 def cmd_eval(args) -> None:
@@ -262,10 +316,11 @@ def cmd_eval(args) -> None:
             if mj.is_file():
                 trained_on["two-branch CNN (ours, shipped)"] = json.loads(mj.read_text()).get("train_rows")
         shipped_size = nets["two-branch CNN (ours, shipped)"].spec.image_size if nets else None
-        for name, run in (("two-branch CNN, 64 px", "two_branch"),
-                          ("single CNN (shared trunk), 64 px", "single_cnn")):
+        from shapefam.nn.checkpoint import load_checkpoint
+        for arch, run in (("two_branch", "two_branch"), ("shared", "single_cnn")):
             ck = w / "runs" / run / "checkpoints" / "best.pt"
             if ck.is_file() and not (run == "two_branch" and shipped_size == MODEL_SIZE):
+                name = network_label(arch, load_checkpoint(ck)["config"], MODEL_SIZE)
                 nets[name] = load_network(ck)
                 mj = ck.parent.parent / "metrics.json"
                 if mj.is_file():
@@ -283,6 +338,9 @@ def cmd_eval(args) -> None:
                 res[p] = evaluate_predictions(combos, o.continuous.numpy(), b)
             res["input_px"] = model.spec.image_size
             res["train_sketches"] = trained_on.get(name)
+            if name == "two-branch CNN (ours, shipped)":
+                out["_per_parameter"] = per_parameter_errors(rs, model, test_sets(model.spec.image_size),
+                                                             data_dir(w, "train", model.spec.image_size))
             out[name] = res
             log.info("%s %s: %s (%.0f s)", r, name, res, time.time() - t0)
         if args.baselines:
@@ -680,6 +738,18 @@ def markdown(results: dict) -> str:
                          f"{_fmt(a.get('regression_error'))} | {_fmt(b.get('top1'))} | "
                          f"{_fmt(b.get('top3'))} | {_fmt(b.get('regression_error'))} |")
         lines.append("")
+        per = acc[r].get("_per_parameter", {})
+        if per.get("test_a"):
+            lines += ["Per continuous parameter, shipped model: mean |pred - true| in units of "
+                      "the parameter's range, beside always predicting the training mean.", "",
+                      "| parameter | (a) sketches | (a) error | (a) mean baseline | (b) error | (b) mean baseline |",
+                      "|---|---|---|---|---|---|"]
+            pb = per.get("test_b", {})
+            for name, e in per["test_a"].items():
+                f = pb.get(name, {})
+                lines.append(f"| {name} | {e['n']} | {_fmt(e['error'])} | {_fmt(e['mean_baseline'])} | "
+                             f"{_fmt(f.get('error'))} | {_fmt(f.get('mean_baseline'))} |")
+            lines.append("")
     sp = results.get("speed")
     if sp:
         lines += ["## Speed", "", "Batch 1, median over repeats, "
@@ -731,7 +801,11 @@ def main(argv=None) -> None:
     p.add_argument("--arch", default="two_branch", choices=("two_branch", "shared"))
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--patience", type=int, default=3)
-    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--lr-classification", type=float, default=2e-3)
+    p.add_argument("--lr-regression", type=float, default=3e-4)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--val-fraction", type=float, default=0.1)
+    p.add_argument("--pretrain-path", help="TU-Berlin backbone (shapefam train tu-berlin); default: none")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--size", type=int, default=MODEL_SIZE, help="network input side (64 or 96)")

@@ -33,6 +33,10 @@ def register(subparsers) -> None:
     p.add_argument("--pretrain", default="none", choices=("none", "imagenet", "tu-berlin"))
     p.add_argument("--pretrain-path", help="backbone checkpoint for --pretrain tu-berlin")
     p.add_argument("--lr", type=float, help="step rate for both phases (overrides the preset)")
+    p.add_argument("--lr-classification", type=float, help="step rate of the classification phase")
+    p.add_argument("--lr-regression", type=float,
+                   help="step rate of the regression (or shared-trunk) phase")
+    p.add_argument("--val-fraction", type=float, help="share of the shapes held out for validation")
     p.add_argument("--patience", type=int)
     p.add_argument("--max-train-rows", type=int, help="cap the number of training sketches")
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None)
@@ -65,11 +69,14 @@ def run_sketch2pm(args) -> int:
                  "image_size": args.image_size, "seed": args.seed, "num_threads": args.threads}
     for key, value in (("epochs", args.epochs), ("batch_size", args.batch_size),
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
-                       ("augment", args.augment)):
+                       ("augment", args.augment), ("val_fraction", args.val_fraction)):
         if value is not None:
             overrides[key] = value
     if args.lr is not None:
         overrides.update(lr_classification=args.lr, lr_regression=args.lr)
+    for key in ("lr_classification", "lr_regression"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
     make = TrainConfig.thesis if args.preset == "thesis" else TrainConfig.fast
     config = make(**overrides)
     run = train(config, args.data, args.out, resume=args.resume, progress=progress)

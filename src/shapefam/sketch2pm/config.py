@@ -73,8 +73,13 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides) -> "TrainConfig":
-        """AdamW with a one-cycle schedule (converges in far fewer epochs on a CPU)."""
-        return cls(**{"optimizer": "adamw", "lr_classification": 2e-3, "lr_regression": 2e-3,
+        """AdamW with a one-cycle schedule (converges in far fewer epochs on a CPU).
+
+        The regression phase peaks at a 7x lower step rate than classification (the thesis
+        used 100x lower with SGD): fitting 200 containers sketches for 1000 steps, the mean
+        regression error on the training sketches was 3.5% at 3e-4, 17% at 1e-3, 24% at 3e-3.
+        """
+        return cls(**{"optimizer": "adamw", "lr_classification": 2e-3, "lr_regression": 3e-4,
                       "schedule": "onecycle", "batch_size": 64, "augment": True, **overrides})
 
     def to_dict(self) -> dict:
