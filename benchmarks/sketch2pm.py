@@ -34,10 +34,11 @@ RESULTS = ROOT / "benchmarks" / "results"
 MODELS = ROOT / "src" / "shapefam" / "data" / "models"
 RULESETS = ("containers", "jewelry", "trees")
 MODEL_SIZE = 64          # network input side (a 2-core CPU trains 64 px ~2.5x faster than 96 px)
-THESIS = {  # Tables 2.2-2.4 and 2.4.3 (their test sets; ours differ, see the report)
+THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96.7% for pendants,
+    # while the regression error was 1.7%, 2.3%, 1.2% respectively" (pendants = our jewelry)
     "containers": {"top1": 0.925, "regression_error": 0.017},
-    "jewelry": {"top1": 0.908, "regression_error": 0.023},
-    "trees": {"top1": 0.967, "regression_error": 0.012},
+    "jewelry": {"top1": 0.967, "regression_error": 0.012},
+    "trees": {"top1": 0.908, "regression_error": 0.023},
 }
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
@@ -368,9 +369,10 @@ def cmd_eval(args) -> None:
                     label = ("nearest neighbour" if method == "knn" else "SVM + RBF") + f" on {fname}"
                     out[label] = res
                     log.info("%s %s: %s (%.0f s)", r, label, res, time.time() - t0)
-        out["_data"] = {p: len(b["discrete"]) for p, b in test_sets(MODEL_SIZE).items()}
-        if (data_dir(w, "train", MODEL_SIZE) / "manifest.json").is_file():
-            tr = SketchDataset(data_dir(w, "train", MODEL_SIZE))
+        data_size = shipped_size or MODEL_SIZE
+        out["_data"] = {p: len(b["discrete"]) for p, b in test_sets(data_size).items()}
+        if (data_dir(w, "train", data_size) / "manifest.json").is_file():
+            tr = SketchDataset(data_dir(w, "train", data_size))
             out["_data"]["train"] = len(tr)
             out["_data"]["train_shapes"] = tr.manifest["num_shapes"]
     results["meta"] = {"machine": platform.processor() or platform.machine(),

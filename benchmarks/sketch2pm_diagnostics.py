@@ -1,0 +1,209 @@
+"""Why is the sketch -> parameters regression error high? Three measurements.
+
+    python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
+    python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
+    python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
+
+* ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
+  first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
+  peak step rates; the mean regression error on those same sketches.
+* ``ridge``: ridge regression per continuous parameter on 32 x 32 blurred ink (2304 numbers),
+  trained on WORK/R/train, tested on WORK/R/test_a, beside predicting the training mean.
+* ``scale-floor``: a sketch is normalized in scale (cropped and fitted to the square), so the
+  overall size of a container is unknown. An oracle that knows every ratio of the length
+  parameters and picks the posterior-median scale under the uniform prior still errs by this
+  much per length parameter (in units of the parameter's range).
+
+Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+# containers parameters measured in scene units: all scale together with the shape
+CONTAINER_LENGTHS = ("height", "base_radius", "belly_radius", "mouth_radius", "rim_thickness",
+                     "rim_flare", "handle_size", "wall_thickness", "rod_radius", "strut_radius",
+                     "foot_height")
+
+
+def _load() -> dict:
+    p = RESULTS / "sketch2pm_diagnostics.json"
+    return json.loads(p.read_text()) if p.is_file() else {}
+
+
+def _save(results: dict) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "sketch2pm_diagnostics.json").write_text(json.dumps(results, indent=1))
+    (RESULTS / "sketch2pm_diagnostics.md").write_text(markdown(results))
+
+
+def cmd_step_rate(args) -> dict:
+    import torch
+
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.losses import masked_squared_loss
+    from shapefam.sketch2pm.networks import ModelSpec, build_model
+    from shapefam.sketch2pm.train import images_to_input
+
+    torch.set_num_threads(1)
+    ds = SketchDataset(Path(args.work) / "containers" / "train")
+    b = ds.batch(np.arange(min(200, len(ds))))
+    x = images_to_input(b["images"], ds.image_size)
+    y, m = torch.from_numpy(b["continuous"]), torch.from_numpy(b["mask"])
+    rows = []
+    for lr in args.rates:
+        torch.manual_seed(0)
+        spec = ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
+                         ds.image_size, (256,), 0.0)
+        model = build_model(spec)
+        opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=5e-4)
+        t, step = time.time(), 0
+        while step < args.steps:
+            for idx in torch.randperm(len(x)).split(8):
+                loss = masked_squared_loss(model(x[idx], branches=("regression",)).continuous,
+                                           y[idx], m[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                step += 1
+                if step == args.steps:
+                    break
+        model.eval()
+        with torch.no_grad():
+            p = model(x, branches=("regression",)).continuous
+        err = float((p - y).abs()[m].mean())
+        rows.append({"lr": lr, "train_error": err, "seconds": time.time() - t})
+        print(f"step rate {lr:g}: mean error on its own training sketches {100 * err:.1f}%")
+    return {"sketches": len(x), "steps": args.steps, "rows": rows}
+
+
+def _ink_features(images: np.ndarray) -> np.ndarray:
+    import cv2
+
+    out = np.empty((len(images), 32 * 32), np.float32)
+    for i, im in enumerate(images):
+        ink = cv2.GaussianBlur(1.0 - im.astype(np.float32) / 255.0, (0, 0), 1.5)
+        out[i] = cv2.resize(ink, (32, 32), interpolation=cv2.INTER_AREA).ravel()
+    return out
+
+
+def cmd_ridge(args) -> dict:
+    from shapefam.sketch.shards import SketchDataset
+
+    out = {}
+    for r in args.rulesets:
+        tr, te = (SketchDataset(Path(args.work) / r / p) for p in ("train", "test_a"))
+        b, bt = tr.batch(np.arange(len(tr))), te.batch(np.arange(len(te)))
+        x, xt = _ink_features(b["images"]), _ink_features(bt["images"])
+        mu = x.mean(0)
+        x, xt = x - mu, xt - mu
+        rows = {}
+        for j, p in enumerate(tr.space["continuous"]):
+            m, mt = b["mask"][:, j].astype(bool), bt["mask"][:, j].astype(bool)
+            if m.sum() < 50 or not mt.any():
+                continue
+            a, t = x[m], b["continuous"][m, j]
+            w = np.linalg.solve(a.T @ a + 0.01 * len(a) * np.eye(a.shape[1]), a.T @ (t - t.mean()))
+            truth = bt["continuous"][mt, j]
+            pred = np.clip(xt[mt] @ w + t.mean(), 0, 1)
+            rows[p["name"]] = {"n": int(mt.sum()), "ridge": float(np.abs(pred - truth).mean()),
+                               "mean_baseline": float(np.abs(t.mean() - truth).mean())}
+        out[r] = {"train": len(tr), "test": len(te), "rows": rows}
+        print(r, {k: round(100 * v["ridge"], 1) for k, v in rows.items()})
+    return out
+
+
+def cmd_scale_floor(args) -> dict:
+    from shapefam.procedural import get_ruleset
+
+    rs = get_ruleset("containers")
+    space = rs.space
+    rng = np.random.default_rng(args.seed)
+    scales = np.exp(np.linspace(np.log(0.2), np.log(5.0), 4001))
+    errors: dict[str, list[float]] = {n: [] for n in CONTAINER_LENGTHS}
+    for _ in range(args.shapes):
+        p = rs.sample(rng)
+        mask = space.mask(p)
+        names = [n for n in CONTAINER_LENGTHS if mask[space.continuous_names.index(n)]]
+        lo = np.array([space.parameter(n).low for n in names])
+        hi = np.array([space.parameter(n).high for n in names])
+        v = np.array([p[n] for n in names])
+        inside = np.all((scales[:, None] * v >= lo - 1e-12) & (scales[:, None] * v <= hi + 1e-12), 1)
+        # uniform prior on each length: the density of the scale s carries the Jacobian s^(k-1);
+        # the grid is uniform in log s, so ds = s dlog s adds one more s
+        w = inside * scales ** len(names)
+        s_med = scales[np.searchsorted(np.cumsum(w) / w.sum(), 0.5)]
+        for n, vi, a, c in zip(names, v, lo, hi):
+            errors[n].append(abs(s_med * vi - vi) / (c - a))
+    rows = {n: float(np.mean(e)) for n, e in errors.items() if e}
+    allv = [x for e in errors.values() for x in e]
+    print({k: round(100 * v, 1) for k, v in rows.items()}, "mean", round(100 * np.mean(allv), 1))
+    return {"shapes": args.shapes, "rows": rows, "mean": float(np.mean(allv))}
+
+
+def _pct(v) -> str:
+    return f"{100 * v:.1f}%"
+
+
+def markdown(res: dict) -> str:
+    lines = ["# sketch2pm diagnostics: what limits the regression error", "",
+             "Generated by `benchmarks/sketch2pm_diagnostics.py` (see its docstring for each "
+             "measurement).", ""]
+    if "step_rate" in res:
+        s = res["step_rate"]
+        lines += ["## Can the regression branch fit its training sketches? (`step-rate`)", "",
+                  f"{s['sketches']} containers sketches, {s['steps']} AdamW steps (batch 8), no "
+                  "dropout or augmentation; mean regression error on those same sketches.", "",
+                  "| peak step rate | error on its own training sketches |", "|---|---|"]
+        lines += [f"| {r['lr']:g} | {_pct(r['train_error'])} |" for r in s["rows"]]
+        lines.append("")
+    if "scale_floor" in res:
+        s = res["scale_floor"]
+        lines += ["## Scale-ambiguity floor, containers (`scale-floor`)", "",
+                  f"Over {s['shapes']} sampled containers: the error of an oracle that knows every "
+                  "ratio of the length parameters but not the overall scale (which a "
+                  "scale-normalized sketch cannot show). Mean over length parameters: "
+                  f"{_pct(s['mean'])}.", "", "| length parameter | floor |", "|---|---|"]
+        lines += [f"| {k} | {_pct(v)} |" for k, v in s["rows"].items()]
+        lines.append("")
+    if "ridge" in res:
+        for r, d in res["ridge"].items():
+            lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
+                      f"{d['train']} training / {d['test']} test (a) sketches.", "",
+                      "| parameter | test sketches | ridge | training mean |", "|---|---|---|---|"]
+            lines += [f"| {k} | {v['n']} | {_pct(v['ridge'])} | {_pct(v['mean_baseline'])} |"
+                      for k, v in d["rows"].items()]
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default=str(ROOT / "runs" / "sketch2pm"))
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("step-rate")
+    p.add_argument("--rates", type=float, nargs="+", default=[3e-4, 1e-3, 3e-3])
+    p.add_argument("--steps", type=int, default=1000)
+    p.set_defaults(func=cmd_step_rate, key="step_rate")
+    p = sub.add_parser("ridge")
+    p.add_argument("--rulesets", nargs="+", default=["containers", "jewelry"])
+    p.set_defaults(func=cmd_ridge, key="ridge")
+    p = sub.add_parser("scale-floor")
+    p.add_argument("--shapes", type=int, default=3000)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_scale_floor, key="scale_floor")
+    args = ap.parse_args(argv)
+    results = _load()
+    results[args.key] = args.func(args)
+    _save(results)
+
+
+if __name__ == "__main__":
+    main()
