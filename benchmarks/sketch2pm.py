@@ -183,6 +183,15 @@ def _fmt(v, pct=True):
     return f"{100 * v:.1f}%" if pct else f"{v:.3g}"
 
 
+def _regr(metrics: dict) -> str:
+    """Regression error over all applicable parameters, and over the visible ones when some
+    parameter cannot be drawn (ContinuousParameter.visible)."""
+    text = _fmt(metrics.get("regression_error"))
+    if "regression_error_visible" in metrics:
+        text += f" (visible: {_fmt(metrics['regression_error_visible'])})"
+    return text
+
+
 def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
     cfg = ck["config"]
     final = metrics.get("final", {})
@@ -235,13 +244,15 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         if part in ev:
             e = ev[part]
             lines.append(f"| {name} | {e['n']} | {_fmt(e.get('top1'))} | {_fmt(e.get('top3'))} | "
-                         f"{_fmt(e.get('regression_error'))} |")
+                         f"{_regr(e)} |")
     th = THESIS[ruleset]
     lines += ["", f"Thesis (its own data, AlexNet pre-trained on ImageNet, GPU): top-1 "
               f"{100 * th['top1']:.1f}%, regression error {100 * th['regression_error']:.1f}%. "
               "Issue targets: (a) top-1 >= 97%, regression error <= 1.5%; (b) top-3 >= 90%.",
               "", "Regression error: mean |predicted - true| over the applicable continuous "
-              "parameters, each normalized to [0, 1] by its range (relative to the range). "
+              "parameters, each normalized to [0, 1] by its range (relative to the range); "
+              "'visible' leaves out the parameters the sketch view cannot show "
+              "(`ContinuousParameter.visible`). "
               "Top-k: the true discrete combination among the k most probable valid ones.",
               "", "Tested by `tests/sketch2pm/test_shipped_models.py` (loads the model and "
               "predicts on the bundled example sketches)."]
@@ -298,6 +309,7 @@ def cmd_eval(args) -> None:
         w = work_dir(args) / r
         rs = get_ruleset(r)
         table = valid_combination_table(rs)
+        visible = np.array([p.visible for p in rs.space.continuous], bool)
         loaded: dict = {}
 
         def test_sets(size):
@@ -336,7 +348,7 @@ def cmd_eval(args) -> None:
                 with torch.inference_mode():
                     o = model(images_to_input(b["images"], model.spec.image_size))
                 combos, _ = rank_combinations([q.numpy() for q in discrete_probabilities(o)], table, 3)
-                res[p] = evaluate_predictions(combos, o.continuous.numpy(), b)
+                res[p] = evaluate_predictions(combos, o.continuous.numpy(), b, visible=visible)
             res["input_px"] = model.spec.image_size
             res["train_sketches"] = trained_on.get(name)
             if name == "two-branch CNN (ours, shipped)":
@@ -365,7 +377,7 @@ def cmd_eval(args) -> None:
                     res = {"input_px": size, "train_sketches": len(pick)}
                     for p, b in test.items():
                         combos, cont = est.predict(fte[p], k=3)
-                        res[p] = evaluate_predictions(combos, cont, b)
+                        res[p] = evaluate_predictions(combos, cont, b, visible=visible)
                     label = ("nearest neighbour" if method == "knn" else "SVM + RBF") + f" on {fname}"
                     out[label] = res
                     log.info("%s %s: %s (%.0f s)", r, label, res, time.time() - t0)
@@ -716,7 +728,8 @@ def markdown(results: dict) -> str:
              "stroke style and a perspective tilt training never used. Top-k: the true discrete "
              "combination among the k most probable valid combinations. Regression error: mean "
              "|pred - true| of the applicable continuous parameters, normalized by each "
-             "parameter's range.", ""]
+             "parameter's range; (visible: ...) leaves out the parameters the sketch view cannot "
+             "show (`ContinuousParameter.visible`, e.g. a pendant's thickness).", ""]
     acc = results.get("accuracy", {})
     for r in RULESETS:
         if r not in acc:
@@ -737,8 +750,8 @@ def markdown(results: dict) -> str:
             a, b = res.get("test_a", {}), res.get("test_b", {})
             lines.append(f"| {name} | {res.get('input_px', '-')} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
-                         f"{_fmt(a.get('regression_error'))} | {_fmt(b.get('top1'))} | "
-                         f"{_fmt(b.get('top3'))} | {_fmt(b.get('regression_error'))} |")
+                         f"{_regr(a)} | {_fmt(b.get('top1'))} | "
+                         f"{_fmt(b.get('top3'))} | {_regr(b)} |")
         lines.append("")
         per = acc[r].get("_per_parameter", {})
         if per.get("test_a"):

@@ -3,12 +3,16 @@
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
     python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
+    python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
 
 * ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
   first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
   peak step rates; the mean regression error on those same sketches.
 * ``ridge``: ridge regression per continuous parameter on 32 x 32 blurred ink (2304 numbers),
   trained on WORK/R/train, tested on WORK/R/test_a, beside predicting the training mean.
+* ``data-size``: the regression trunk alone (compact backbone from scratch, no dropout or
+  augmentation, AdamW one-cycle 5e-4, batch 32) trained on the first N sketches of
+  WORK/containers/train, tested on 500 sketches of test_a after each 500 steps.
 * ``scale-floor``: a sketch is normalized in scale (cropped and fitted to the square), so the
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
@@ -82,6 +86,56 @@ def cmd_step_rate(args) -> dict:
         rows.append({"lr": lr, "train_error": err, "seconds": time.time() - t})
         print(f"step rate {lr:g}: mean error on its own training sketches {100 * err:.1f}%")
     return {"sketches": len(x), "steps": args.steps, "rows": rows}
+
+
+def cmd_data_size(args) -> dict:
+    import torch
+
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.losses import masked_squared_loss
+    from shapefam.sketch2pm.networks import ModelSpec, build_model
+    from shapefam.sketch2pm.train import images_to_input
+
+    torch.set_num_threads(1)
+    w = Path(args.work) / "containers"
+    tr, te = SketchDataset(w / "train"), SketchDataset(w / "test_a")
+    bt = te.batch(np.arange(min(500, len(te))))
+    xt = images_to_input(bt["images"], te.image_size)
+    yt, mt = torch.from_numpy(bt["continuous"]), torch.from_numpy(bt["mask"])
+    runs = []
+    for n in args.sizes:
+        torch.manual_seed(0)
+        b = tr.batch(np.arange(min(n, len(tr))))
+        x = images_to_input(b["images"], tr.image_size)
+        y, m = torch.from_numpy(b["continuous"]), torch.from_numpy(b["mask"])
+        model = build_model(ModelSpec("shared", "compact", tr.num_continuous,
+                                      tuple(tr.discrete_sizes), tr.image_size, (256,), 0.0))
+        opt = torch.optim.AdamW(model.parameters(), lr=5e-4, weight_decay=5e-4)
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=5e-4, total_steps=args.steps,
+                                                    pct_start=0.1)
+        curve, step = [], 0
+        while step < args.steps:
+            for idx in torch.randperm(len(x)).split(32):
+                if len(idx) < 2:
+                    continue
+                loss = masked_squared_loss(model(x[idx], branches=("regression",)).continuous,
+                                           y[idx], m[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                step += 1
+                if step % 500 == 0 or step == args.steps:
+                    model.eval()
+                    with torch.no_grad():
+                        p = model(xt, branches=("regression",)).continuous
+                    model.train()
+                    curve.append([step, float((p - yt).abs()[mt].mean())])
+                if step == args.steps:
+                    break
+        runs.append({"train_sketches": len(x), "curve": curve})
+        print(f"{len(x)} sketches: test error {100 * curve[-1][1]:.1f}% after {args.steps} steps")
+    return {"steps": args.steps, "test_sketches": len(xt), "runs": runs}
 
 
 def _ink_features(images: np.ndarray) -> np.ndarray:
@@ -164,6 +218,16 @@ def markdown(res: dict) -> str:
                   "| peak step rate | error on its own training sketches |", "|---|---|"]
         lines += [f"| {r['lr']:g} | {_pct(r['train_error'])} |" for r in s["rows"]]
         lines.append("")
+    if "data_size" in res:
+        s = res["data_size"]
+        lines += ["## More training sketches, less regression error? (`data-size`)", "",
+                  f"Containers regression trunk alone, from scratch, no dropout or augmentation; "
+                  f"mean regression error on {s['test_sketches']} test (a) sketches.", "",
+                  "| training sketches | " + " | ".join(f"step {c[0]}" for c in s["runs"][0]["curve"]) + " |",
+                  "|---|" + "---|" * len(s["runs"][0]["curve"])]
+        lines += [f"| {r['train_sketches']} | " + " | ".join(_pct(c[1]) for c in r["curve"]) + " |"
+                  for r in s["runs"]]
+        lines.append("")
     if "scale_floor" in res:
         s = res["scale_floor"]
         lines += ["## Scale-ambiguity floor, containers (`scale-floor`)", "",
@@ -195,6 +259,10 @@ def main(argv=None) -> None:
     p = sub.add_parser("ridge")
     p.add_argument("--rulesets", nargs="+", default=["containers", "jewelry"])
     p.set_defaults(func=cmd_ridge, key="ridge")
+    p = sub.add_parser("data-size")
+    p.add_argument("--sizes", type=int, nargs="+", default=[2000, 6160])
+    p.add_argument("--steps", type=int, default=3000)
+    p.set_defaults(func=cmd_data_size, key="data_size")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)

@@ -162,3 +162,13 @@ def test_outline_height_is_about_one(rs):
         minx, miny, maxx, maxy = poly.bounds
         assert 0.8 < maxy - miny <= 1.0 + 1e-9
         assert abs(minx + maxx) < 0.02  # centred: mirror symmetric about x = 0
+
+
+def test_depth_parameters_are_marked_invisible_in_the_front_view():
+    from shapefam.procedural import get_ruleset
+    from shapefam.procedural.space import ParameterSpace
+
+    space = get_ruleset("jewelry").space
+    hidden = {p.name for p in space.continuous if not p.visible}
+    assert hidden == {"thickness", "bevel"}
+    assert {p.name for p in ParameterSpace.from_dict(space.to_dict()).continuous if not p.visible} == hidden

@@ -85,3 +85,20 @@ def test_evaluate_model_runs_a_predictor_over_a_dataset(tree_data, tmp_path):
     assert 0 <= m["regression_error"] <= 1
     with pytest.raises(InputError):
         DatasetPlan(variants=0)
+
+
+def test_regression_error_over_visible_parameters_leaves_out_the_hidden_ones():
+    from shapefam.sketch2pm.evaluate import evaluate_predictions
+
+    rows = {"discrete": np.zeros((2, 1), int), "continuous": np.zeros((2, 3)),
+            "mask": np.array([[1, 1, 1], [1, 1, 0]], bool)}
+    pred = np.array([[0.1, 0.3, 0.5], [0.1, 0.3, 0.9]])
+    combos = np.zeros((2, 1, 1), int)
+    full = evaluate_predictions(combos, pred, rows)
+    assert np.isclose(full["regression_error"], (0.1 + 0.3 + 0.5 + 0.1 + 0.3) / 5)
+    assert "regression_error_visible" not in full
+    part = evaluate_predictions(combos, pred, rows, visible=np.array([True, False, True]))
+    assert np.isclose(part["regression_error_visible"], (0.1 + 0.5 + 0.1) / 3)
+    # every parameter visible: no second figure
+    assert "regression_error_visible" not in evaluate_predictions(combos, pred, rows,
+                                                                  visible=np.ones(3, bool))

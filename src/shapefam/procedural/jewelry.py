@@ -44,8 +44,10 @@ EXCLUDED_COMBINATIONS = (("heart", "spikes"), ("star", "spikes"), ("star", "loop
 _CONTINUOUS = (
     # main shape pass
     C("width", 0.65, 1.15, "ratio", 0.9, "body width / body height"),
-    C("thickness", 0.06, 0.16, "", 0.1, "body thickness (body height is 1)"),
-    C("bevel", 0.25, 1.0, "fraction", 0.7, "edge rounding radius as a fraction of half the thickness"),
+    # depth only: the front view a pendant is drawn in cannot show these two
+    C("thickness", 0.06, 0.16, "", 0.1, "body thickness (body height is 1)", visible=False),
+    C("bevel", 0.25, 1.0, "fraction", 0.7, "edge rounding radius as a fraction of half the thickness",
+      visible=False),
     C("corner_radius", 0.012, 0.05, "", 0.025, "rounding of the outline's corners"),
     C("squareness", 0.0, 0.7, "", 0.0, "round outline: circle/ellipse (0) to cushion (0.7)"),
     C("heart_cleft", 0.0, 1.0, "", 0.5, "heart outline: depth of the notch between the lobes"),

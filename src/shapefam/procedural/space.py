@@ -56,6 +56,11 @@ class ContinuousParameter:
         The shape uses the value rounded to an integer (a count); defaults to ``unit == "count"``.
         Samples are drawn as integers, each equally likely, so a training label is the value the
         shape was built with (a value inside a rounding bin cannot be read off the shape).
+    visible : bool
+        False where the rule set's sketch views cannot show the parameter at all (a pendant's
+        thickness in its front view): a network can only guess its mean, so evaluations report
+        the error over the visible parameters beside the error over all of them, and a user sets
+        it with a slider.
     """
 
     name: str
@@ -65,6 +70,7 @@ class ContinuousParameter:
     default: float | None = None
     description: str = ""
     integer: bool | None = None
+    visible: bool = True
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -101,7 +107,7 @@ class ContinuousParameter:
     def to_dict(self) -> dict:
         return {"name": self.name, "low": self.low, "high": self.high, "unit": self.unit,
                 "default": self.default, "description": self.description,
-                "integer": self.integer}
+                "integer": self.integer, "visible": self.visible}
 
 
 @dataclass(frozen=True)

@@ -211,7 +211,7 @@ def resample_dataset(src: str | os.PathLike, dst: str | os.PathLike, size: int) 
 
 
 def evaluate_predictions(combos: np.ndarray, continuous: np.ndarray, dataset_rows: dict,
-                         ks=(1, 3)) -> dict:
+                         ks=(1, 3), visible: np.ndarray | None = None) -> dict:
     """Metrics of ranked predictions against a dataset's labels.
 
     Parameters
@@ -229,7 +229,9 @@ def evaluate_predictions(combos: np.ndarray, continuous: np.ndarray, dataset_row
     dict
         ``top1``, ``top3`` (fractions), ``regression_error`` (mean |pred - true| over applicable
         parameters, in units of each parameter's range), ``regression_error_per_sketch_mean``
-        (the mean over sketches of each sketch's own mean) and ``n``.
+        (the mean over sketches of each sketch's own mean) and ``n``; with ``visible`` (C,) bool
+        (:attr:`ContinuousParameter.visible`) holding a False, also
+        ``regression_error_visible`` over the applicable parameters a drawing can show.
     """
     target = np.asarray(dataset_rows["discrete"])
     out: dict = {"n": int(len(target))}
@@ -243,6 +245,9 @@ def evaluate_predictions(combos: np.ndarray, continuous: np.ndarray, dataset_row
         out["regression_error"] = float(diff[mask].mean()) if mask.any() else float("nan")
         per = [d[m].mean() for d, m in zip(diff, mask) if m.any()]
         out["regression_error_per_sketch_mean"] = float(np.mean(per)) if per else float("nan")
+        if visible is not None and not np.all(visible):
+            shown = mask & np.asarray(visible, bool)[None, :]
+            out["regression_error_visible"] = float(diff[shown].mean()) if shown.any() else float("nan")
     return out
 
 
@@ -273,7 +278,8 @@ def evaluate_model(predictor, dataset: SketchDataset, ruleset, *, batch_size: in
     if not combos:
         raise InputError("dataset is empty", path=dataset.directory)
     rows = {k: np.concatenate(v) for k, v in rows.items()}
-    return evaluate_predictions(np.concatenate(combos), np.concatenate(conts), rows)
+    visible = np.array([p.visible for p in ruleset.space.continuous], bool)
+    return evaluate_predictions(np.concatenate(combos), np.concatenate(conts), rows, visible=visible)
 
 
 def _main(argv=None) -> None:
