@@ -46,7 +46,8 @@ DATA_COMMANDS = {
                    "--variants 1 --human-shapes 150 --minutes 14   (the 14-minute budget stopped "
                    "it after 7701 shapes)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 9000 --variants 1 "
-                "--human-shapes 150 --front-view-only --minutes 13   (stopped after 6480 shapes)"],
+                "--human-shapes 150 --front-view-only --image-size 128 --minutes 16   (stopped "
+                "after 6967 shapes)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 2500 --variants 2 "
               "--human-shapes 150 --minutes 25",
               "python benchmarks/sketch2pm.py --work WORK data --ruleset trees --shapes 5000 "
@@ -65,8 +66,16 @@ GENERATED_SIZE = 96      # the size `data` generates at; other sizes are resampl
 
 
 def data_dir(w: Path, part: str, size: int) -> Path:
-    """The folder of a dataset part ("train", "test_a", "test_b") at an image size."""
-    return w / part if size == GENERATED_SIZE else w / f"{part}_{size}"
+    """The folder of a dataset part ("train", "test_a", "test_b") at an image size: the
+    generated folder when it holds that size (``data`` generates 96 px unless told otherwise),
+    else the resampled copy ``PART_SIZE``."""
+    manifest = w / part / "manifest.json"
+    if manifest.is_file():
+        if json.loads(manifest.read_text()).get("image_size") == size:
+            return w / part
+    elif size == GENERATED_SIZE:
+        return w / part
+    return w / f"{part}_{size}"
 
 
 # ---------------------------------------------------------------------------------------------
