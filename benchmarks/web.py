@@ -167,8 +167,10 @@ def markdown(r: dict, meta: dict) -> str:
         "",
         f"POST /api/suggest with stroke JSON (4 strokes, ~100 points, k=3) on loopback, rule set "
         f"**{r['ruleset']}**, {r['model']} model. {meta['cpus']} CPUs, {meta['when']}; 1-minute load "
-        f"average {meta['load_before']:.1f} before, {meta['load_after']:.1f} after (above the CPU "
-        f"count, other jobs share the machine). Target p95 <= {TARGET_P95_MS:.0f} ms: this run "
+        f"average {meta['load_before']:.1f} before, {meta['load_after']:.1f} after"
+        + (" (above the CPU count: other jobs shared the machine)"
+           if max(meta['load_before'], meta['load_after']) > meta['cpus'] else "")
+        + f". Target p95 <= {TARGET_P95_MS:.0f} ms: this run "
         f"**{verdict}** it.",
         "",
         "| row | requests | p50 ms | p95 ms | p99 ms | mean ms |",
