@@ -216,3 +216,27 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
         errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
         assert not errors, errors
     (artifacts / "web_e2e_models.json").write_text(json.dumps(kinds, indent=1))
+
+
+def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artifacts):
+    from selenium.webdriver.support.ui import Select
+
+    from shapefam.web.app import create_app
+    from shapefam.web.server import BackgroundServer
+
+    suggesters, _ = _suggesters(tmp_path)
+    state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
+    with BackgroundServer(create_app(suggesters)) as srv:
+        browser.get(srv.url + "/")
+        _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
+        Select(browser.find_element(By.ID, "ruleset")).select_by_value("jewelry")
+        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "jewelry",
+              what="the jewelry rule set")
+        ring = [(0.5 + 0.3 * np.cos(t), 0.5 + 0.3 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
+        _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
+        _wait(lambda: len(browser.find_elements(By.CSS_SELECTOR, "#sliders .slider")) > 0, what="sliders")
+        tagged = {row.find_element(By.TAG_NAME, "input").get_attribute("data-param")
+                  for row in browser.find_elements(By.CSS_SELECTOR, "#sliders .slider")
+                  if row.find_elements(By.CSS_SELECTOR, ".slider-tag")}
+        browser.save_screenshot(str(artifacts / "web_e2e_hidden_parameters.png"))
+    assert tagged == {p.name for p in get_ruleset("jewelry").space.continuous if not p.visible}

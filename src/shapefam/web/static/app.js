@@ -269,9 +269,12 @@ function renderRefine() {
     if (!on.has(p.name)) continue;
     const row = document.createElement('div');
     row.className = 'slider';
-    row.title = p.description || p.name;
+    // a parameter the sketch view cannot show (e.g. a pendant's thickness) is the user's to set
+    const hidden = p.visible === false;
+    row.title = (p.description || p.name) + (hidden ? ' (a drawing cannot show this: set it here)' : '');
     const step = p.unit === 'count' ? 1 : (p.high - p.low) / 500;
     row.innerHTML = `<div class="slider-head"><span class="slider-name">${pretty(p.name)}</span>
+      ${hidden ? '<span class="slider-tag">not in the sketch</span>' : ''}
       <span class="slider-value"></span></div>
       <input type="range" min="${p.low}" max="${p.high}" step="${step}" data-param="${p.name}">`;
     const input = row.querySelector('input');
