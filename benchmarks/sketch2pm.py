@@ -318,7 +318,7 @@ def cmd_eval(args) -> None:
         w = work_dir(args) / r
         rs = get_ruleset(r)
         table = valid_combination_table(rs)
-        visible = np.array([p.visible for p in rs.space.continuous], bool)
+        visible = rs.space.visible()
         loaded: dict = {}
 
         def test_sets(size):

@@ -171,4 +171,5 @@ def test_depth_parameters_are_marked_invisible_in_the_front_view():
     space = get_ruleset("jewelry").space
     hidden = {p.name for p in space.continuous if not p.visible}
     assert hidden == {"thickness", "bevel"}
+    assert [not v for v in space.visible()] == [p.name in hidden for p in space.continuous]
     assert {p.name for p in ParameterSpace.from_dict(space.to_dict()).continuous if not p.visible} == hidden

@@ -418,6 +418,10 @@ class ParameterSpace:
         out.update(combos[int(rng.integers(len(combos)))] if self.discrete else {})
         return out
 
+    def visible(self) -> np.ndarray:
+        """(C,) bool: which continuous parameters a sketch can show (:attr:`ContinuousParameter.visible`)."""
+        return np.array([p.visible for p in self.continuous], bool)
+
     def from_uniform(self, vec, discrete_values: Mapping | None = None) -> Params:
         """(C,) uniform samples in [0, 1] -> parameters (:meth:`ContinuousParameter.from_uniform`:
         linear, integers equally likely for integer parameters)."""

@@ -278,8 +278,8 @@ def evaluate_model(predictor, dataset: SketchDataset, ruleset, *, batch_size: in
     if not combos:
         raise InputError("dataset is empty", path=dataset.directory)
     rows = {k: np.concatenate(v) for k, v in rows.items()}
-    visible = np.array([p.visible for p in ruleset.space.continuous], bool)
-    return evaluate_predictions(np.concatenate(combos), np.concatenate(conts), rows, visible=visible)
+    return evaluate_predictions(np.concatenate(combos), np.concatenate(conts), rows,
+                                visible=ruleset.space.visible())
 
 
 def _main(argv=None) -> None:
