@@ -48,41 +48,79 @@ def _save(results: dict) -> None:
     (RESULTS / "sketch2pm_diagnostics.md").write_text(markdown(results))
 
 
+def _regression_net(ds):
+    """The compact regression trunk alone, no dropout, fresh weights (seeded)."""
+    import torch
+
+    from shapefam.sketch2pm.networks import ModelSpec, build_model
+
+    torch.manual_seed(0)
+    return build_model(ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
+                                 ds.image_size, (256,), 0.0))
+
+
+def _tensors(ds, rows: int):
+    """The first ``rows`` sketches of a dataset as network input, targets and masks."""
+    import torch
+
+    from shapefam.sketch2pm.train import images_to_input
+
+    b = ds.batch(np.arange(min(rows, len(ds))))
+    return (images_to_input(b["images"], ds.image_size), torch.from_numpy(b["continuous"]),
+            torch.from_numpy(b["mask"]))
+
+
+def _error(model, x, y, m) -> float:
+    import torch
+
+    model.eval()
+    with torch.no_grad():
+        p = model(x, branches=("regression",)).continuous
+    model.train()
+    return float((p - y).abs()[m].mean())
+
+
+def _fit(model, x, y, m, *, steps: int, batch: int, lr: float, one_cycle: bool, every=None):
+    """AdamW on the masked squared loss for ``steps`` steps; ``every(step)`` after each step."""
+    import torch
+
+    from shapefam.sketch2pm.losses import masked_squared_loss
+
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=5e-4)
+    sched = (torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+             if one_cycle else None)
+    step = 0
+    while step < steps:
+        for idx in torch.randperm(len(x)).split(batch):
+            if len(idx) < 2:  # batch norm needs two sketches
+                continue
+            loss = masked_squared_loss(model(x[idx], branches=("regression",)).continuous,
+                                       y[idx], m[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if sched is not None:
+                sched.step()
+            step += 1
+            if every is not None:
+                every(step)
+            if step == steps:
+                return
+
+
 def cmd_step_rate(args) -> dict:
     import torch
 
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.losses import masked_squared_loss
-    from shapefam.sketch2pm.networks import ModelSpec, build_model
-    from shapefam.sketch2pm.train import images_to_input
 
     torch.set_num_threads(1)
     ds = SketchDataset(Path(args.work) / "containers" / "train")
-    b = ds.batch(np.arange(min(200, len(ds))))
-    x = images_to_input(b["images"], ds.image_size)
-    y, m = torch.from_numpy(b["continuous"]), torch.from_numpy(b["mask"])
+    x, y, m = _tensors(ds, 200)
     rows = []
     for lr in args.rates:
-        torch.manual_seed(0)
-        spec = ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
-                         ds.image_size, (256,), 0.0)
-        model = build_model(spec)
-        opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=5e-4)
-        t, step = time.time(), 0
-        while step < args.steps:
-            for idx in torch.randperm(len(x)).split(8):
-                loss = masked_squared_loss(model(x[idx], branches=("regression",)).continuous,
-                                           y[idx], m[idx])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                step += 1
-                if step == args.steps:
-                    break
-        model.eval()
-        with torch.no_grad():
-            p = model(x, branches=("regression",)).continuous
-        err = float((p - y).abs()[m].mean())
+        model, t = _regression_net(ds), time.time()
+        _fit(model, x, y, m, steps=args.steps, batch=8, lr=lr, one_cycle=False)
+        err = _error(model, x, y, m)
         rows.append({"lr": lr, "train_error": err, "seconds": time.time() - t})
         print(f"step rate {lr:g}: mean error on its own training sketches {100 * err:.1f}%")
     return {"sketches": len(x), "steps": args.steps, "rows": rows}
@@ -92,47 +130,21 @@ def cmd_data_size(args) -> dict:
     import torch
 
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.losses import masked_squared_loss
-    from shapefam.sketch2pm.networks import ModelSpec, build_model
-    from shapefam.sketch2pm.train import images_to_input
 
     torch.set_num_threads(1)
     w = Path(args.work) / "containers"
     tr, te = SketchDataset(w / "train"), SketchDataset(w / "test_a")
-    bt = te.batch(np.arange(min(500, len(te))))
-    xt = images_to_input(bt["images"], te.image_size)
-    yt, mt = torch.from_numpy(bt["continuous"]), torch.from_numpy(bt["mask"])
+    xt, yt, mt = _tensors(te, 500)
     runs = []
     for n in args.sizes:
-        torch.manual_seed(0)
-        b = tr.batch(np.arange(min(n, len(tr))))
-        x = images_to_input(b["images"], tr.image_size)
-        y, m = torch.from_numpy(b["continuous"]), torch.from_numpy(b["mask"])
-        model = build_model(ModelSpec("shared", "compact", tr.num_continuous,
-                                      tuple(tr.discrete_sizes), tr.image_size, (256,), 0.0))
-        opt = torch.optim.AdamW(model.parameters(), lr=5e-4, weight_decay=5e-4)
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=5e-4, total_steps=args.steps,
-                                                    pct_start=0.1)
-        curve, step = [], 0
-        while step < args.steps:
-            for idx in torch.randperm(len(x)).split(32):
-                if len(idx) < 2:
-                    continue
-                loss = masked_squared_loss(model(x[idx], branches=("regression",)).continuous,
-                                           y[idx], m[idx])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                sched.step()
-                step += 1
-                if step % 500 == 0 or step == args.steps:
-                    model.eval()
-                    with torch.no_grad():
-                        p = model(xt, branches=("regression",)).continuous
-                    model.train()
-                    curve.append([step, float((p - yt).abs()[mt].mean())])
-                if step == args.steps:
-                    break
+        x, y, m = _tensors(tr, n)
+        model, curve = _regression_net(tr), []
+
+        def every(step, model=model, curve=curve):
+            if step % 500 == 0 or step == args.steps:
+                curve.append([step, _error(model, xt, yt, mt)])
+
+        _fit(model, x, y, m, steps=args.steps, batch=32, lr=5e-4, one_cycle=True, every=every)
         runs.append({"train_sketches": len(x), "curve": curve})
         print(f"{len(x)} sketches: test error {100 * curve[-1][1]:.1f}% after {args.steps} steps")
     return {"steps": args.steps, "test_sketches": len(xt), "runs": runs}
