@@ -78,6 +78,14 @@ _APPLIES = {
 }
 
 
+_BY_NAME = {p.name: p for p in _CONTINUOUS}
+
+
+def _count(params, name: str) -> int:
+    """A count parameter as built (ContinuousParameter.built_value: rounded, clipped)."""
+    return int(_BY_NAME[name].built_value(params[name]))
+
+
 def _make_space() -> ParameterSpace:
     return ParameterSpace(_CONTINUOUS, _DISCRETE, _APPLIES, exclude=EXCLUDED_COMBINATIONS)
 
@@ -105,7 +113,7 @@ def body_polygon(params) -> Polygon:
     kind = params["outline"]
     shape_param = {"round": params["squareness"], "heart": params["heart_cleft"],
                    "drop": params["drop_tip"], "star": params["star_depth"]}[kind]
-    raw = geo.outline_points(kind, params["width"], shape_param, int(round(params["star_points"])))
+    raw = geo.outline_points(kind, params["width"], shape_param, _count(params, "star_points"))
     ring = geo.smooth_resample(raw, _corner(params), 1.0 / _N_BODY * 3.0)
     return Polygon(ring)
 
@@ -227,7 +235,7 @@ def decoration(params, poly: Polygon) -> list[Component]:
     style = params["decoration"]
     r = params["deco_size"]
     p = params["deco_position"]
-    count = int(round(params["deco_count"]))
+    count = _count(params, "deco_count")
     offset, z = _rim_placement(p, h, bevel, r)
     path_poly = poly.buffer(offset, quad_segs=16) if abs(offset) > 1e-6 else poly
     if path_poly.geom_type != "Polygon":
