@@ -23,7 +23,8 @@ from shapefam.errors import InputError
 from shapefam.nn.checkpoint import save_checkpoint
 from shapefam.sketch2pm.networks import BACKBONES, Trunk, _head
 from shapefam.sketch2pm.preprocess import DEFAULT_STROKE_WIDTH, preprocess_sketch
-from shapefam.sketch2pm.train import PRETRAIN_KIND, _batches, images_to_input, make_optimizer
+from shapefam.sketch2pm.train import (PRETRAIN_KIND, _batches, images_to_input, make_optimizer,
+                                      optimizer_step)
 
 log = logging.getLogger(__name__)
 
@@ -132,11 +133,7 @@ def pretrain_tu_berlin(config: PretrainConfig, out_path: str | os.PathLike, *,
                     rows = tr[idx]
                     logits = model(images_to_input(images[rows], size))
                     loss = nn.functional.cross_entropy(logits, torch.from_numpy(labels[rows]))
-                    opt.zero_grad(set_to_none=True)
-                    loss.backward()
-                    opt.step()
-                    if sched is not None and sched.last_epoch + 1 < sched.total_steps:
-                        sched.step()
+                    optimizer_step(loss, opt, sched)
                     total += float(loss.detach()) * len(rows)
                 record = {"epoch": epoch + 1, "train_loss": total / max(len(tr), 1),
                           "seconds": time.perf_counter() - t0}

@@ -154,6 +154,16 @@ def make_optimizer(params, lr: float, config: TrainConfig, total_steps: int):
     return opt, sched
 
 
+def optimizer_step(loss: torch.Tensor, opt, sched) -> None:
+    """One update; a one-cycle schedule stops at its last step instead of raising (a resumed
+    run may take one step more than the schedule was built for)."""
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    if sched is not None and sched.last_epoch + 1 < sched.total_steps:
+        sched.step()
+
+
 def _phases(model: nn.Module) -> list[str]:
     if isinstance(model, TwoBranchNet):
         return [p for p, trunk in (("classification", model.classification_trunk),
@@ -363,11 +373,7 @@ def _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt, sc
             loss = loss + masked_squared_loss(out.continuous, cont, mask)
         if "classification" in branches:
             loss = loss + log_loss(out.discrete, disc)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        if sched is not None and sched.last_epoch + 1 < sched.total_steps:
-            sched.step()
+        optimizer_step(loss, opt, sched)
         total += float(loss.detach()) * len(idx)
         count += len(idx)
     seconds = time.perf_counter() - t0
