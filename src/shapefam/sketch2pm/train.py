@@ -155,8 +155,7 @@ def make_optimizer(params, lr: float, config: TrainConfig, total_steps: int):
 
 
 def optimizer_step(loss: torch.Tensor, opt, sched) -> None:
-    """One update; a one-cycle schedule stops at its last step instead of raising (a resumed
-    run may take one step more than the schedule was built for)."""
+    """One update; the schedule is never stepped past its end (OneCycleLR raises there)."""
     opt.zero_grad(set_to_none=True)
     loss.backward()
     opt.step()
