@@ -40,6 +40,32 @@ def test_generated_sets_are_split_by_shape(tree_data):
     assert img.shape == (48, 48) and set(np.unique(img)) <= {0, 255}  # normalized strokes
 
 
+def test_two_workers_draw_the_same_rows_as_one(tree_data, tmp_path):
+    out, counts = tree_data
+    plan = DatasetPlan(shapes=10, human_shapes=2, variants=2, image_size=48, shard_size=4)
+    assert generate_datasets("trees", tmp_path, plan, workers=2) == counts
+    for part in ("train", "test_a", "test_b"):
+        a, b = SketchDataset(out / part), SketchDataset(tmp_path / part)
+        key = lambda d, i: (d[i]["shape_id"], d[i]["variant"])  # noqa: E731
+        ra = {key(a, i): a[i] for i in range(len(a))}
+        rb = {key(b, i): b[i] for i in range(len(b))}
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            np.testing.assert_array_equal(ra[k]["image"], rb[k]["image"])
+            np.testing.assert_array_equal(ra[k]["continuous"], rb[k]["continuous"])
+
+
+def test_a_resumed_generation_adds_only_the_missing_shapes(tmp_path):
+    small = DatasetPlan(shapes=4, human_shapes=0, variants=1, image_size=48, shard_size=2)
+    first = generate_datasets("trees", tmp_path, small, parts=("train",))
+    more = generate_datasets("trees", tmp_path, DatasetPlan(shapes=7, human_shapes=0, variants=1,
+                                                            image_size=48, shard_size=2),
+                             parts=("train",))
+    assert first["train"] + first["test_a"] == 4 and more["train"] + more["test_a"] == 7
+    ids = SketchDataset(tmp_path / "train").shape_id.tolist()
+    assert sorted(ids) == [1, 2, 3, 4, 6]  # seeds 0 and 5 are test set (a)
+
+
 def test_resample_keeps_labels(tree_data, tmp_path):
     out, _ = tree_data
     src = SketchDataset(out / "train")

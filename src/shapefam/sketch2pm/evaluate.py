@@ -97,7 +97,8 @@ def _labels(rs, params) -> dict:
 
 
 def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPlan = DatasetPlan(),
-                      *, deadline: float | None = None, parts=("train", "human")) -> dict:
+                      *, deadline: float | None = None, parts=("train", "human"),
+                      workers: int = 1) -> dict:
     """Write ``out_dir/{train,test_a,test_b}`` shard datasets for one rule set (resumable).
 
     Parameters
@@ -111,55 +112,99 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
         still written); lets a fixed CPU budget decide the training-set size.
     parts : tuple of str
         Which parts to write: "train" (train + test_a) and/or "human" (test_b).
+    workers : int
+        Processes drawing the sketches (1: this process). A shape's sketches depend only on
+        its seed, so the datasets hold the same rows whatever the worker count (shards may
+        order them differently).
 
     Returns
     -------
     dict
         ``{part: number of sketches}``.
     """
+    from shapefam.parallel import make_executor
     from shapefam.procedural import get_ruleset
-    from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
 
     rs = get_ruleset(ruleset)
     if plan.front_view_only:
         rs = FrontView(rs)
     out = Path(out_dir)
-    clean = SketchGenerator(rs, SketchConfig(image_size=min(2 * plan.image_size, plan.render_size),
-                                             render_size=plan.render_size,
-                                             variants_per_shape=plan.variants))
-    human = SketchGenerator(rs, SketchConfig(image_size=min(2 * plan.image_size, plan.render_size),
-                                             render_size=plan.render_size, line_width=1.8,
-                                             variants_per_shape=1,
-                                             style_strength=plan.human_style))
     counts = {}
-    if "train" in parts:
-        with _writer(out / "train", rs, plan, "train") as w_train, \
-                _writer(out / "test_a", rs, plan, "test_a") as w_test:
-            done = w_train.done_shape_ids | w_test.done_shape_ids
-            for seed in range(plan.shapes):
-                if deadline is not None and time.time() > deadline:
-                    log.info("%s: deadline reached after %d shapes", ruleset, seed)
-                    break
-                if seed in done:
-                    continue
-                w = w_test if seed % HELD_OUT_EVERY == 0 else w_train
-                _add_shape(w, rs, clean, seed, None, plan)
-        counts["train"], counts["test_a"] = w_train.num_rows, w_test.num_rows
-    if "human" in parts:
-        with _writer(out / "test_b", rs, plan, "test_b") as w:
-            done = w.done_shape_ids
-            for i in range(plan.human_shapes):
-                seed = TEST_B_SEED_OFFSET + i
-                if seed not in done:
-                    _add_shape(w, rs, human, seed, plan.human_tilt, plan)
-        counts["test_b"] = w.num_rows
+    with make_executor(workers=int(workers)) as executor:
+        if "train" in parts:
+            with _writer(out / "train", rs, plan, "train") as w_train, \
+                    _writer(out / "test_a", rs, plan, "test_a") as w_test:
+                done = w_train.done_shape_ids | w_test.done_shape_ids
+                todo = [seed for seed in range(plan.shapes) if seed not in done]
+                for seed, rows in _draw_shapes(executor, ruleset, plan, "clean", todo, deadline):
+                    (w_test if seed % HELD_OUT_EVERY == 0 else w_train).add_shape(seed, rows)
+            counts["train"], counts["test_a"] = w_train.num_rows, w_test.num_rows
+        if "human" in parts:
+            with _writer(out / "test_b", rs, plan, "test_b") as w:
+                done = w.done_shape_ids
+                todo = [TEST_B_SEED_OFFSET + i for i in range(plan.human_shapes)
+                        if TEST_B_SEED_OFFSET + i not in done]
+                for seed, rows in _draw_shapes(executor, ruleset, plan, "human", todo, None):
+                    w.add_shape(seed, rows)
+            counts["test_b"] = w.num_rows
     return counts
 
 
-def _add_shape(writer: ShardWriter, rs, gen, seed: int, tilt: float | None, plan: DatasetPlan):
+CHUNK = 8  # shapes per worker task: large enough to amortize a task, small enough to lose little
+
+
+def _draw_shapes(executor, ruleset: str, plan: DatasetPlan, style: str, seeds: list[int],
+                 deadline: float | None):
+    """Yield ``(seed, rows)`` for ``seeds`` as the executor finishes them; after ``deadline``
+    no more are yielded (work still in flight is dropped, a resumed run redoes it)."""
+    chunks = [(ruleset, plan.__dict__, style, seeds[i:i + CHUNK]) for i in range(0, len(seeds), CHUNK)]
+    finished = 0
+    for _, results in executor.imap_unordered(_draw_chunk, chunks):
+        for seed, rows in results:
+            yield seed, rows
+            finished += 1
+        if deadline is not None and time.time() > deadline:
+            log.info("%s: deadline reached after %d new shapes", ruleset, finished)
+            return
+
+
+_GENERATORS: dict = {}  # per process: (ruleset, plan, style) -> (rule set, SketchGenerator)
+
+
+def _generator(ruleset: str, plan: DatasetPlan, style: str):
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
+
+    key = (ruleset, tuple(sorted(plan.__dict__.items())), style)
+    if key not in _GENERATORS:
+        rs = get_ruleset(ruleset)
+        if plan.front_view_only:
+            rs = FrontView(rs)
+        size = min(2 * plan.image_size, plan.render_size)
+        if style == "human":
+            cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
+                               variants_per_shape=1, style_strength=plan.human_style)
+        else:
+            cfg = SketchConfig(image_size=size, render_size=plan.render_size,
+                               variants_per_shape=plan.variants)
+        _GENERATORS[key] = (rs, SketchGenerator(rs, cfg))
+    return _GENERATORS[key]
+
+
+def _draw_chunk(task) -> list[tuple[int, list[dict]]]:
+    """Worker (module level: picklable): every sketch row of a chunk of shape seeds."""
+    ruleset, plan_fields, style, seeds = task
+    plan = DatasetPlan(**plan_fields)
+    rs, gen = _generator(ruleset, plan, style)
+    tilt = plan.human_tilt if style == "human" else None
+    return [(seed, _shape_rows(rs, gen, seed, tilt, plan)) for seed in seeds]
+
+
+def _shape_rows(rs, gen, seed: int, tilt: float | None, plan: DatasetPlan) -> list[dict]:
     params = rs.sample(np.random.default_rng([seed, 0x5A3]))
     labels = _labels(rs, params)
     rng = np.random.default_rng([seed, 0x711])
+    rows = []
     for sk in gen.sketches(params, seed=seed):
         img = sk.image
         if tilt:
@@ -169,8 +214,9 @@ def _add_shape(writer: ShardWriter, rs, gen, seed: int, tilt: float | None, plan
         except InputError:
             log.warning("%s seed %d: empty sketch skipped", rs.name, seed)
             continue
-        writer.add(image=img, shape_id=seed, variant=sk.variant.name,
-                   provenance={"seed": seed, "params": params}, **labels)
+        rows.append({"image": img, "variant": sk.variant.name,
+                     "provenance": {"seed": seed, "params": params}, **labels})
+    return rows
 
 
 def read_provenance(dataset: SketchDataset) -> list[dict]:
@@ -297,6 +343,7 @@ def _main(argv=None) -> None:
                     help="stop starting new training shapes after this many minutes")
     ap.add_argument("--parts", default="train,human")
     ap.add_argument("--front-view-only", action="store_true")
+    ap.add_argument("--workers", type=int, default=1, help="processes drawing sketches (default 1)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     cv2.setNumThreads(1)
@@ -305,7 +352,7 @@ def _main(argv=None) -> None:
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     t = time.time()
     counts = generate_datasets(args.ruleset, args.out, plan, deadline=deadline,
-                               parts=tuple(args.parts.split(",")))
+                               parts=tuple(args.parts.split(",")), workers=args.workers)
     log.info("%s: %s in %.0f s", args.ruleset, counts, time.time() - t)
 
 
