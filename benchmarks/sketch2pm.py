@@ -144,6 +144,22 @@ def network_label(arch: str, cfg: dict, size: int) -> str:
     return f"{kind}, {pre}, {size} px"
 
 
+def pretraining_note(path) -> str:
+    """How the TU-Berlin backbone was made, with its time and accuracy read from its checkpoint
+    (when the file is still there)."""
+    text = ("backbone pre-trained on TU-Berlin sketch classification (`shapefam train tu-berlin "
+            "--backbone compact --image-size 96 --epochs 5 --threads 1 --seed 0`")
+    try:
+        import torch
+
+        m = torch.load(path, map_location="cpu", weights_only=False)["metrics"]
+        last = m["epochs"][-1]
+        return (text + f", {m['seconds'] / 60:.1f} min, {100 * last['val_accuracy']:.1f}% validation "
+                f"accuracy over {m['categories']} categories)")
+    except (OSError, KeyError, IndexError, TypeError):
+        return text + ")"
+
+
 def cmd_ship(args) -> None:
     """Copy a run's best checkpoint into the package (int8 weights with per-channel scales:
     a quarter of the size; ``suggest.load_network`` reads them) and write its model card."""
@@ -211,9 +227,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "",
         f"* **Network**: {arch.replace('_', '-')} ({'thesis Fig. 2.1: separate regression and classification sub-networks' if arch == 'two_branch' else 'one shared trunk'}), "
         f"`{cfg['backbone']}` backbone, {ck['spec']['image_size']} x {ck['spec']['image_size']} input, "
-        + ("backbone pre-trained on TU-Berlin sketch classification "
-           "(`shapefam train tu-berlin --backbone compact --image-size 96 --epochs 5 --threads 1 "
-           "--seed 0`, 5.5 min, 22.6% validation accuracy over 250 categories)"
+        + (pretraining_note(cfg.get("pretrain_path"))
            if cfg.get("pretrain") == "tu-berlin" else f"pre-training: {cfg.get('pretrain', 'none')}")
         + f"; weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB).",
         f"* **Data**: synthetic line drawings of `{ruleset}` shapes from "
