@@ -105,8 +105,20 @@ def test_leafless_family_has_no_leaves(rs):
     p = rs.sample(0, {"family": "bare_tree"})
     assert tree_polygons(p, 0)["leaves"] == []
     p = rs.sample(0, {"family": "oak"})
-    assert tree_polygons({**p, "leaves_amount": 0.0}, 0)["leaves"] == []
-    assert len(tree_polygons({**p, "leaves_amount": 1.0}, 0)["leaves"]) > 50
+    sparse = len(tree_polygons({**p, "leaves_amount": 0.35}, 0)["leaves"])
+    full = len(tree_polygons({**p, "leaves_amount": 1.0}, 0)["leaves"])
+    assert 0 < sparse < full and full > 50
+
+
+def test_sliders_keep_a_family_recognizable(rs):
+    # version 2: the sliders modulate a family instead of swamping it - the added tropism can no
+    # longer turn a weeping palm upright, and the leaves never vanish from a leafy family
+    space = rs.space
+    assert space.parameter("tropism").high - space.parameter("tropism").low <= 0.7
+    assert space.parameter("leaves_amount").low > 0
+    for name in ("height", "branch_angle", "branch_length", "crown_width"):
+        q = space.parameter(name)
+        assert q.low >= 0.75 and q.high <= 1.3, name
 
 
 def test_image_is_dark_on_white(rs):

@@ -32,6 +32,8 @@ def test_shipped_model_suggests_for_bundled_examples(ruleset):
 
     s = Suggester.load(ruleset)
     assert s.predictor.meta["ruleset"] == ruleset
+    # a rule set whose parameters change (a new version) needs its model retrained
+    assert str(s.predictor.meta["ruleset_version"]) == str(s.ruleset.version)
     paths = example_sketches()[ruleset]
     images = [np.asarray(Image.open(p)) for p in paths]
     batch = s.suggest_many(images, k=3)

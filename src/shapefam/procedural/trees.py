@@ -41,26 +41,26 @@ WOOD_TONE = 0.0
 LEAF_TONE = 0.3
 
 _CONTINUOUS = (
-    C("height", 0.6, 1.4, "ratio", 1.0, "trunk length, times the family's"),
-    C("trunk_width", 0.5, 1.8, "ratio", 1.0, "trunk thickness, times the family's"),
+    C("height", 0.8, 1.25, "ratio", 1.0, "trunk length, times the family's"),
+    C("trunk_width", 0.7, 1.4, "ratio", 1.0, "trunk thickness, times the family's"),
     C("trunk_flare", 0.0, 1.0, "", 0.4, "widening of the trunk at the ground"),
-    C("trunk_lean", -1.0, 1.0, "", 0.0, "bend of the trunk to the left (<0) or right (>0)"),
-    C("branch_start", 0.5, 1.5, "ratio", 1.0, "height where branching starts, times the family's"),
-    C("branch_density", 0.5, 1.5, "ratio", 1.0, "branches per level, times the family's"),
-    C("branch_angle", 0.6, 1.4, "ratio", 1.0, "angle between child and parent, times the family's"),
-    C("branch_length", 0.6, 1.4, "ratio", 1.0, "child / parent length, times the family's"),
-    C("branch_curvature", -1.0, 1.0, "", 0.0, "extra bend along each branch (down <0, up >0)"),
-    C("tropism", -1.0, 1.0, "", 0.0, "extra turning of branches towards the sky (>0) or ground (<0)"),
-    C("child_taper", 0.45, 0.85, "ratio", 0.65, "child branch width / parent width at the joint"),
+    C("trunk_lean", -0.5, 0.5, "", 0.0, "bend of the trunk to the left (<0) or right (>0)"),
+    C("branch_start", 0.75, 1.25, "ratio", 1.0, "height where branching starts, times the family's"),
+    C("branch_density", 0.75, 1.3, "ratio", 1.0, "branches per level, times the family's"),
+    C("branch_angle", 0.8, 1.2, "ratio", 1.0, "angle between child and parent, times the family's"),
+    C("branch_length", 0.8, 1.2, "ratio", 1.0, "child / parent length, times the family's"),
+    C("branch_curvature", -0.5, 0.5, "", 0.0, "extra bend along each branch (down <0, up >0)"),
+    C("tropism", -0.35, 0.35, "", 0.0, "extra turning of branches towards the sky (>0) or ground (<0)"),
+    C("child_taper", 0.5, 0.8, "ratio", 0.65, "child branch width / parent width at the joint"),
     C("split_rate", 0.0, 1.0, "", 0.5, "how often branch tips fork, scaling the family's tendency"),
-    C("crown_width", 0.6, 1.5, "ratio", 1.0, "horizontal stretch of the branch directions"),
-    C("gnarl", 0.0, 0.6, "", 0.15, "irregularity of angles and bends, added to the family's"),
-    C("prune", 0.0, 1.0, "", 0.6, "how strictly the crown envelope sets first-level lengths"),
-    C("leaves_amount", 0.0, 1.0, "", 0.7, "density of leaves (0 = none)"),
-    C("leaves_size", 0.5, 2.0, "ratio", 1.0, "leaf size, times the family's"),
+    C("crown_width", 0.8, 1.25, "ratio", 1.0, "horizontal stretch of the branch directions"),
+    C("gnarl", 0.0, 0.3, "", 0.15, "irregularity of angles and bends, added to the family's"),
+    C("prune", 0.3, 1.0, "", 0.6, "how strictly the crown envelope sets first-level lengths"),
+    C("leaves_amount", 0.35, 1.0, "", 0.7, "density of leaves (sparse to full; leafless trees are their own families)"),
+    C("leaves_size", 0.7, 1.5, "ratio", 1.0, "leaf size, times the family's"),
     C("leaf_cluster", 0.0, 1.0, "", 0.3, "leaves along whole twigs (0) or only near their tips (1)"),
     C("leaf_angle", 0.0, 1.0, "", 0.5, "spread and randomness of leaf directions"),
-    C("light", -1.0, 1.0, "", 0.0, "light direction: limbs on the lit side (left <0, right >0) grow longer"),
+    C("light", -0.5, 0.5, "", 0.0, "light direction: limbs on the lit side (left <0, right >0) grow longer"),
 )
 _BRANCHING = ("branch_start", "branch_density", "branch_angle", "branch_length", "branch_curvature",
               "tropism", "child_taper", "split_rate", "crown_width", "prune", "light")
@@ -91,7 +91,7 @@ class TreesRuleSet(RuleSet):
     """2D trees: 34 families x 20 sliders; see the module docstring."""
 
     name = "trees"
-    version = "1"
+    version = "2"
     dimension = 2
     space = ParameterSpace(_CONTINUOUS, (D("family", FAMILY_NAMES, "tree family (base tree type)"),), _applies())
     parts = ("trunk", "branch", "leaf")
