@@ -42,16 +42,14 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 }
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
-    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 9000 "
-                   "--variants 1 --human-shapes 150 --minutes 14   (the 14-minute budget stopped "
-                   "it after 7701 shapes)"],
+    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 20000 "
+                   "--variants 1 --human-shapes 150   (run as --shapes 5000, 7.3 min, then resumed "
+                   "with --shapes 20000, 23.5 min; one worker each)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 9000 --variants 1 "
                 "--human-shapes 150 --front-view-only --image-size 128 --minutes 16   (stopped "
                 "after 6967 shapes)"],
-    "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 2500 --variants 2 "
-              "--human-shapes 150 --minutes 25",
-              "python benchmarks/sketch2pm.py --work WORK data --ruleset trees --shapes 5000 "
-              "--variants 2 --parts train"],
+    "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 6000 --variants 2 "
+              "--human-shapes 150   (11.2 min, one worker)"],
 }
 TARGETS = {"a_top1": 0.97, "a_regression_error": 0.015, "b_top3": 0.90}
 
