@@ -21,6 +21,7 @@ import logging
 import os
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -168,27 +169,23 @@ def _draw_shapes(executor, ruleset: str, plan: DatasetPlan, style: str, seeds: l
             return
 
 
-_GENERATORS: dict = {}  # per process: (ruleset, plan, style) -> (rule set, SketchGenerator)
-
-
+@lru_cache(maxsize=4)
 def _generator(ruleset: str, plan: DatasetPlan, style: str):
+    """The rule set and sketch generator of one style, made once per process."""
     from shapefam.procedural import get_ruleset
     from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
 
-    key = (ruleset, tuple(sorted(plan.__dict__.items())), style)
-    if key not in _GENERATORS:
-        rs = get_ruleset(ruleset)
-        if plan.front_view_only:
-            rs = FrontView(rs)
-        size = min(2 * plan.image_size, plan.render_size)
-        if style == "human":
-            cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
-                               variants_per_shape=1, style_strength=plan.human_style)
-        else:
-            cfg = SketchConfig(image_size=size, render_size=plan.render_size,
-                               variants_per_shape=plan.variants)
-        _GENERATORS[key] = (rs, SketchGenerator(rs, cfg))
-    return _GENERATORS[key]
+    rs = get_ruleset(ruleset)
+    if plan.front_view_only:
+        rs = FrontView(rs)
+    size = min(2 * plan.image_size, plan.render_size)
+    if style == "human":
+        cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
+                           variants_per_shape=1, style_strength=plan.human_style)
+    else:
+        cfg = SketchConfig(image_size=size, render_size=plan.render_size,
+                           variants_per_shape=plan.variants)
+    return rs, SketchGenerator(rs, cfg)
 
 
 def _draw_chunk(task) -> list[tuple[int, list[dict]]]:
