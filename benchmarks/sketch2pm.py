@@ -22,6 +22,7 @@ import argparse
 import json
 import logging
 import platform
+import re
 import shutil
 import statistics
 import time
@@ -114,12 +115,15 @@ def train_config(args):
     from shapefam.sketch2pm.config import TrainConfig
 
     pretrain = {"pretrain": "tu-berlin", "pretrain_path": args.pretrain_path} if args.pretrain_path else {}
+    if args.init_from:
+        pretrain.update(init_checkpoint=args.init_from, phases=tuple(args.phases or ("regression",)))
     # one thread per run: two runs at once use both cores better than one run on two threads
     return TrainConfig.fast(ruleset=args.ruleset, architecture=args.arch, image_size=args.size,
                             epochs=args.epochs, patience=args.patience, num_threads=args.threads,
                             seed=args.seed, lr_classification=args.lr_classification,
                             lr_regression=args.lr_regression, batch_size=args.batch_size,
-                            val_fraction=args.val_fraction, **pretrain)
+                            val_fraction=args.val_fraction,
+                            regression_dropout=args.regression_dropout, **pretrain)
 
 
 def cmd_train(args) -> None:
@@ -171,6 +175,15 @@ def cmd_ship(args) -> None:
     compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
     ck = load_checkpoint(run / "checkpoints" / "best.pt")
     metrics = json.loads((run / "metrics.json").read_text())
+    if ck["config"].get("init_checkpoint"):
+        # a retrain of some phases: the kept ones took the time the previous card recorded
+        prev = dst / "metrics.json"
+        before = json.loads(prev.read_text()) if prev.is_file() else {}
+        metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
+        card = dst / "MODEL_CARD.md"
+        found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
+        if found:  # how the kept weights were pre-trained, in the previous card's words
+            metrics["kept_pretraining"] = found.group(1)
     ev = {}
     for part in ("test_a", "test_b"):
         data = data_dir(w, part, args.size)
@@ -182,6 +195,7 @@ def cmd_ship(args) -> None:
     (dst / "MODEL_CARD.md").write_text(card)
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
+                                                  "seconds_total": _total_seconds(metrics),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
                                                   "test": ev}, indent=1, default=float))
@@ -215,6 +229,27 @@ def _regr(metrics: dict) -> str:
     return text
 
 
+def _total_seconds(metrics: dict) -> float | None:
+    """Training time of the shipped network: this run plus the phases it kept from its
+    ``init_checkpoint`` (None when that is unknown)."""
+    if "kept_phases_seconds" not in metrics:
+        return metrics.get("seconds")
+    kept = metrics["kept_phases_seconds"]
+    return None if kept is None or metrics.get("seconds") is None else kept + metrics["seconds"]
+
+
+def _training_time(cfg: dict, metrics: dict) -> str:
+    this = f"{(metrics.get('seconds') or 0) / 60:.1f} min"
+    if not cfg.get("init_checkpoint"):
+        return this
+    phases = ", ".join(cfg.get("phases") or ())
+    kept = metrics.get("kept_phases_seconds")
+    kept_text = (f"which took {kept / 60:.1f} min to train, all phases," if kept
+                 else "whose training time is unknown,")
+    return (f"{this} for the retrained phase(s) ({phases}), starting from the previous shipped "
+            f"network ({kept_text} per its model card), whose other phase is kept")
+
+
 def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
     cfg = ck["config"]
     final = metrics.get("final", {})
@@ -225,7 +260,8 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "",
         f"* **Network**: {arch.replace('_', '-')} ({'thesis Fig. 2.1: separate regression and classification sub-networks' if arch == 'two_branch' else 'one shared trunk'}), "
         f"`{cfg['backbone']}` backbone, {ck['spec']['image_size']} x {ck['spec']['image_size']} input, "
-        + (pretraining_note(cfg.get("pretrain_path"))
+        + (metrics["kept_pretraining"] if "kept_pretraining" in metrics
+           else pretraining_note(cfg.get("pretrain_path"))
            if cfg.get("pretrain") == "tu-berlin" else f"pre-training: {cfg.get('pretrain', 'none')}")
         + f"; weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB).",
         f"* **Data**: synthetic line drawings of `{ruleset}` shapes from "
@@ -242,17 +278,24 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         f"{cfg['epochs']} --patience {cfg['patience']} --batch-size {cfg['batch_size']} "
         f"--val-fraction {cfg['val_fraction']} --lr-classification {cfg['lr_classification']} "
         f"--lr-regression {cfg['lr_regression']}"
+        + (f" --regression-dropout {cfg['regression_dropout']}"
+           if cfg.get("regression_dropout") is not None else "")
+        + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
+           if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
         + "` (equivalently `shapefam train sketch2pm` with the same options); shipping: "
         "`python benchmarks/sketch2pm.py "
         f"--work WORK ship --ruleset {ruleset} --size {ck['spec']['image_size']}`.",
         f"* **Training**: AdamW, one-cycle, peak step rate {cfg['lr_classification']} (classification) / "
         f"{cfg['lr_regression']} (regression), weight decay {cfg['weight_decay']}, dropout "
-        f"{cfg['dropout']}, batch {cfg['batch_size']}, "
+        f"{cfg['dropout']}"
+        + (f" (regression branch: {cfg['regression_dropout']})"
+           if cfg.get("regression_dropout") is not None else "")
+        + f", batch {cfg['batch_size']}, "
         f"augmentation on, up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}), "
         f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
-        f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU ({cfg['num_threads']} "
-        "thread; another training ran on the other core).",
+        f"{_training_time(cfg, metrics)} on a shared 2-core CPU ({cfg['num_threads']} "
+        "thread; another job ran on the other core).",
         "",
         "## Metrics",
         "",
@@ -849,10 +892,14 @@ def main(argv=None) -> None:
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--patience", type=int, default=3)
     p.add_argument("--lr-classification", type=float, default=2e-3)
-    p.add_argument("--lr-regression", type=float, default=3e-4)
+    p.add_argument("--lr-regression", type=float, default=3e-3)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--val-fraction", type=float, default=0.1)
     p.add_argument("--pretrain-path", help="TU-Berlin backbone (shapefam train tu-berlin); default: none")
+    p.add_argument("--regression-dropout", type=float, default=0.0)
+    p.add_argument("--init-from", help="start from this trained network; with --phases "
+                   "(default: regression) retrain only those phases")
+    p.add_argument("--phases", nargs="+", choices=("classification", "regression"))
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--size", type=int, default=MODEL_SIZE, help="network input side (64 or 96)")

@@ -75,11 +75,13 @@ def test_cli_train_sets_each_phase_step_rate_and_validation_share(toy_data, tmp_
     assert metrics["val_rows"] > 0 and metrics["val_rows"] < metrics["train_rows"]
 
 
-def test_fast_preset_regresses_at_a_lower_step_rate_than_it_classifies():
-    from shapefam.sketch2pm.config import TrainConfig
-
-    cfg = TrainConfig.fast()
-    assert cfg.lr_regression < cfg.lr_classification / 5
+def test_fast_preset_drops_out_in_classification_only(toy_data, tmp_path):
+    run = train(TrainConfig.fast(epochs=1, image_size=32, hidden=(16,), batch_size=16,
+                                 num_threads=1), toy_data, tmp_path / "run")
+    rates = lambda trunk: {m.p for m in trunk.modules() if isinstance(m, torch.nn.Dropout)}  # noqa: E731
+    assert rates(run.model.classification_trunk) == {0.5}
+    assert rates(run.model.regression_trunk) == {0.0}
+    assert TrainConfig.thesis().regression_dropout is None  # the thesis: 0.5 in both branches
 
 
 def test_imagenet_pretraining_loads_efficientnet_weights(toy_data, tmp_path):

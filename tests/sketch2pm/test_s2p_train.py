@@ -98,3 +98,38 @@ def test_predictor_ranks_combinations_by_joint_probability(toy_data, tmp_path):
         assert np.isclose(j, p.discrete_probs[0][combo[0]] * p.discrete_probs[1][combo[1]])
     with pytest.raises(InputError, match="no strokes"):
         pred.predict(np.full((40, 40), 255, np.uint8))
+
+
+def test_regression_only_retrain_keeps_the_classifier(toy_data, tmp_path):
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                           phases=("regression",), regression_dropout=0.0, **TINY)
+    run = train(cfg, toy_data, tmp_path / "again")
+    assert [e["phase"] for e in run.epochs] == ["regression"]
+    before, after = load(first.best_checkpoint), load(run.best_checkpoint)
+    kept = before.classification_trunk.state_dict()
+    assert all(torch.equal(v, after.classification_trunk.state_dict()[k]) for k, v in kept.items())
+    changed = before.regression_trunk.state_dict()
+    assert any(not torch.equal(v, after.regression_trunk.state_dict()[k])
+               for k, v in changed.items() if v.is_floating_point())
+    drop = [m.p for m in run.model.regression_trunk.modules() if isinstance(m, torch.nn.Dropout)]
+    assert drop and set(drop) == {0.0}
+    assert TrainConfig.from_dict(json.loads((tmp_path / "again" / "config.json").read_text())) == cfg
+
+
+def test_retrain_options_are_checked(toy_data, tmp_path):
+    with pytest.raises(InputError, match="init_checkpoint"):
+        TrainConfig.fast(phases=("regression",), **TINY)
+    with pytest.raises(InputError, match="phases"):
+        TrainConfig.fast(phases=("painting",), **TINY)
+    with pytest.raises(InputError, match="regression_dropout"):
+        TrainConfig.fast(regression_dropout=1.5, **TINY)
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    other = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                             phases=("regression",), **{**TINY, "hidden": (8,)})
+    with pytest.raises(InputError, match="differs"):
+        train(other, toy_data, tmp_path / "other")
+    shared = TrainConfig.fast(epochs=1, architecture="shared", phases=("regression",),
+                              init_checkpoint=str(first.best_checkpoint), **TINY)
+    with pytest.raises(InputError, match="no \\['regression'\\] phase"):
+        train(shared, toy_data, tmp_path / "shared")

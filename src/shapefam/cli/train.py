@@ -36,6 +36,12 @@ def register(subparsers) -> None:
     p.add_argument("--lr-classification", type=float, help="step rate of the classification phase")
     p.add_argument("--lr-regression", type=float,
                    help="step rate of the regression (or shared-trunk) phase")
+    p.add_argument("--regression-dropout", type=float,
+                   help="dropout of the regression branch (default: the preset's dropout)")
+    p.add_argument("--init-from", metavar="CHECKPOINT",
+                   help="start from a trained network (a run's best.pt or a shipped model.pt)")
+    p.add_argument("--phases", nargs="+", choices=("classification", "regression", "joint"),
+                   help="train only these phases (e.g. --phases regression with --init-from)")
     p.add_argument("--val-fraction", type=float, help="share of the shapes held out for validation")
     p.add_argument("--patience", type=int)
     p.add_argument("--max-train-rows", type=int, help="cap the number of training sketches")
@@ -69,7 +75,10 @@ def run_sketch2pm(args) -> int:
                  "image_size": args.image_size, "seed": args.seed, "num_threads": args.threads}
     for key, value in (("epochs", args.epochs), ("batch_size", args.batch_size),
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
-                       ("augment", args.augment), ("val_fraction", args.val_fraction)):
+                       ("augment", args.augment), ("val_fraction", args.val_fraction),
+                       ("regression_dropout", args.regression_dropout),
+                       ("init_checkpoint", args.init_from),
+                       ("phases", tuple(args.phases) if args.phases else None)):
         if value is not None:
             overrides[key] = value
     if args.lr is not None:

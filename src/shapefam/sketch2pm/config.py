@@ -8,6 +8,7 @@ from shapefam.errors import InputError
 from shapefam.sketch2pm.augment import AugmentConfig
 
 PRETRAIN_CHOICES = ("none", "imagenet", "tu-berlin")
+PHASE_CHOICES = ("classification", "regression", "joint")
 
 
 @dataclass(frozen=True)
@@ -19,6 +20,9 @@ class TrainConfig:
     with early stopping after ``patience`` epochs without improvement of the phase's validation
     metric. Use :meth:`thesis` for the thesis's optimizer (SGD, step rates 0.01 / 0.0001,
     batch 64) and :meth:`fast` for AdamW with a one-cycle schedule.
+
+    ``init_checkpoint`` with ``phases=("regression",)`` retrains only the regression branch of a
+    trained two-branch network (its classification branch is kept as it is).
     """
 
     ruleset: str = ""                    # checked against the dataset's manifest when set
@@ -29,6 +33,7 @@ class TrainConfig:
     image_size: int | None = None        # None: the backbone's default
     hidden: tuple[int, ...] | None = None  # fully connected widths; None: the backbone's default
     dropout: float = 0.5
+    regression_dropout: float | None = None  # the regression trunk's dropout; None: ``dropout``
     optimizer: str = "sgd"               # "sgd" | "adamw"
     lr_classification: float = 0.01
     lr_regression: float = 0.0001
@@ -41,6 +46,8 @@ class TrainConfig:
     val_fraction: float = 0.2
     max_train_rows: int | None = None    # cap the training rows (CPU budget); None: all
     seed: int = 0
+    init_checkpoint: str | None = None   # start from these weights (a run's best.pt or a shipped model)
+    phases: tuple[str, ...] | None = None  # None: every phase of the architecture
     augment: bool = False
     augment_config: AugmentConfig = field(default_factory=AugmentConfig)
     num_threads: int = 2
@@ -56,6 +63,13 @@ class TrainConfig:
             (self.patience >= 1, "patience", ">= 1"),
             (0.0 <= self.val_fraction < 1.0, "val_fraction", "in [0, 1)"),
             (0.0 <= self.dropout < 1.0, "dropout", "in [0, 1)"),
+            (self.regression_dropout is None or 0.0 <= self.regression_dropout < 1.0,
+             "regression_dropout", "None or in [0, 1)"),
+            (self.phases is None or (len(self.phases) > 0 and set(self.phases) <= set(PHASE_CHOICES)),
+             "phases", f"None or a non-empty subset of {PHASE_CHOICES}"),
+            (self.phases is None or "classification" in self.phases or bool(self.init_checkpoint),
+             "init_checkpoint", "set when the classification phase is skipped (the regression "
+             "branch starts from a trained classifier)"),
             (self.image_size is None or self.image_size >= 32, "image_size", ">= 32"),
             (self.pretrain != "tu-berlin" or bool(self.pretrain_path), "pretrain_path",
              "set when pretrain is tu-berlin"),
@@ -73,14 +87,19 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides) -> "TrainConfig":
-        """AdamW with a one-cycle schedule (converges in far fewer epochs on a CPU).
+        """AdamW with a one-cycle schedule (converges in far fewer epochs on a CPU), and no
+        dropout in the regression branch.
 
-        The regression phase peaks at a 7x lower step rate than classification (the thesis
-        used 100x lower with SGD): fitting 200 containers sketches for 1000 steps, the mean
-        regression error on the training sketches was 3.5% at 3e-4, 17% at 1e-3, 24% at 3e-3.
+        Retraining the containers regression branch from the trained classifier (14.4k
+        sketches at 96 px, batch 32, augmentation, 5 epochs), the validation regression error
+        was 19.7% with dropout 0.5 at peak step rate 3e-4 after 16 epochs (the earlier
+        setting), and after 5 epochs: 18.8% with dropout 0.1 at 1e-3, 17.8% without dropout at
+        1e-3, 16.6% without dropout at 3e-3. Dropout starves a regression output of the
+        precision it needs; the classification branch keeps the thesis's 0.5.
         """
-        return cls(**{"optimizer": "adamw", "lr_classification": 2e-3, "lr_regression": 3e-4,
-                      "schedule": "onecycle", "batch_size": 64, "augment": True, **overrides})
+        return cls(**{"optimizer": "adamw", "lr_classification": 2e-3, "lr_regression": 3e-3,
+                      "regression_dropout": 0.0, "schedule": "onecycle", "batch_size": 64,
+                      "augment": True, **overrides})
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -94,8 +113,9 @@ class TrainConfig:
         d = dict(d)
         if isinstance(d.get("augment_config"), dict):
             d["augment_config"] = AugmentConfig(**d["augment_config"])
-        if d.get("hidden") is not None:
-            d["hidden"] = tuple(d["hidden"])
+        for key in ("hidden", "phases"):
+            if d.get(key) is not None:
+                d[key] = tuple(d[key])
         return cls(**d)
 
     def to_json(self) -> str:

@@ -163,11 +163,45 @@ def optimizer_step(loss: torch.Tensor, opt, sched) -> None:
         sched.step()
 
 
-def _phases(model: nn.Module) -> list[str]:
+def _phases(model: nn.Module, config: TrainConfig) -> list[str]:
     if isinstance(model, TwoBranchNet):
-        return [p for p, trunk in (("classification", model.classification_trunk),
-                                   ("regression", model.regression_trunk)) if trunk is not None]
-    return ["joint"]
+        phases = [p for p, trunk in (("classification", model.classification_trunk),
+                                     ("regression", model.regression_trunk)) if trunk is not None]
+    else:
+        phases = ["joint"]
+    if config.phases is None:
+        return phases
+    unknown = sorted(set(config.phases) - set(phases))
+    if unknown:
+        raise InputError(f"this network has no {unknown} phase (it has {phases})", field="phases")
+    return [p for p in phases if p in config.phases]
+
+
+def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig) -> None:
+    """Start from a trained network's weights (a run checkpoint or a shipped, compressed one)."""
+    if not config.init_checkpoint:
+        return
+    from shapefam.sketch2pm.suggest import load_network
+
+    init = load_network(config.init_checkpoint)
+    theirs = init.meta["spec"].to_dict()
+    mine = spec.to_dict()
+    differ = sorted(k for k in mine if k != "dropout" and mine[k] != theirs.get(k))
+    if differ:
+        raise InputError(f"the checkpoint's network differs from this run's in {differ}",
+                         path=config.init_checkpoint, field="init_checkpoint")
+    model.load_state_dict(init.state_dict())
+
+
+def set_regression_dropout(model: nn.Module, config: TrainConfig) -> None:
+    """Dropout only acts in training, so the regression trunk's rate is a training setting:
+    the checkpoint's network (and its spec) are the same for any rate."""
+    if config.regression_dropout is None or not isinstance(model, TwoBranchNet):
+        return
+    if model.regression_trunk is not None:
+        for m in model.regression_trunk.modules():
+            if isinstance(m, nn.Dropout):
+                m.p = config.regression_dropout
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,8 +313,10 @@ def train(config: TrainConfig, data_dir: str | os.PathLike, out_dir: str | os.Pa
 def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_path, resume,
                 progress) -> Run:
     model = build_model(spec)
+    phases = _phases(model, config)
     apply_pretraining(model, config)
-    phases = _phases(model)
+    apply_init_checkpoint(model, spec, config)
+    set_regression_dropout(model, config)
     state = {"phase_index": 0, "epoch": 0, "best": math.inf, "bad": 0, "epochs": [],
              "seconds": 0.0}
     gen = torch.Generator().manual_seed(config.seed)
