@@ -5,7 +5,8 @@ import pytest
 from shapefam.errors import InputError
 from shapefam.procedural import get_ruleset
 from shapefam.sketch.synthetic import (SketchConfig, SketchGenerator, VariantSpec, erode_ink,
-                                       fit_to_square, plan_variants, symmetric_group_sizes)
+                                       fit_to_square, plan_variants, rasterize_polygons,
+                                       rasterize_with_crown_outline, symmetric_group_sizes)
 
 ALL = SketchConfig(variants_per_shape=None)
 
@@ -117,6 +118,41 @@ def test_tree_half_removes_limbs_and_thickness_thins(tree_sketches):
     img[10:30, 25] = 0.0        # 1 px wide
     out = erode_ink(img, 2)
     assert (out[20, 5:15] < 0.5).sum() == 6 and out[20, 25] < 0.5
+
+
+def test_crown_outline_closes_the_gaps_between_leaves():
+    # two square "leaves" ~15 px apart beside a trunk: a closing of radius 9 px bridges them
+    leaves = [np.array([[0, 20], [9, 20], [9, 30], [0, 30]], float),
+              np.array([[17, 20], [26, 20], [26, 30], [17, 30]], float)]
+    wood = [np.array([[12, 0], [14, 0], [14, 28], [12, 28]], float)]
+    lo, hi = np.array([0.0, 0.0]), np.array([26.0, 30.0])
+    plain = rasterize_polygons(wood, leaves, lo, hi, 64)
+    crown = rasterize_with_crown_outline(wood, leaves, lo, hi, 64, 9)
+    scale, c, half = 64 / 33.0, np.array([13.0, 15.0]), 16.5  # the frame: 5 % margin
+    px = lambda x, y: (int(64 - (y - c[1] + half) * scale), int((x - c[0] + half) * scale))  # noqa: E731
+    r, c0 = px(13, 25)                           # the trunk, between the two leaves
+    _, g0 = px(10.5, 25)                         # paper between the left leaf and the trunk
+    assert plain[r, c0] < 0.1 and plain[r, g0] > 0.9
+    assert abs(crown[r, c0] - 0.3) < 0.02 and abs(crown[r, g0] - 0.3) < 0.02  # one leaf mass
+    # below the crown the trunk is untouched
+    assert np.array_equal(plain[-10], crown[-10])
+    assert np.array_equal(rasterize_with_crown_outline(wood, [], lo, hi, 64, 5),
+                          rasterize_polygons(wood, [], lo, hi, 64))
+
+
+def test_crown_outlines_only_change_the_chosen_drawings(tree_sketches):
+    rs, p, s, shape, sketches = tree_sketches
+    crowned = SketchGenerator(rs, SketchConfig(variants_per_shape=None, crown_outline_p=1.0)).sketches(p, s)
+    assert [sk.variant.name for sk in crowned] == [sk.variant.name for sk in sketches]
+    assert all(sk.provenance["crown_closing_px"] > 0 for sk in crowned)
+    assert all(sk.provenance["crown_closing_px"] == 0 for sk in sketches)
+    ink = lambda im: int((im < 128).sum())  # noqa: E731
+    # one outline instead of every leaf edge: less ink in the plain variants
+    assert ink(crowned[0].image) < ink(sketches[0].image)
+    with pytest.raises(InputError, match="crown_outline_p"):
+        SketchConfig(crown_outline_p=1.5)
+    with pytest.raises(InputError, match="crown_closing"):
+        SketchConfig(crown_closing=(0.05, 0.01))
 
 
 def test_contact_sheet(container_sketches, tree_sketches, artifacts):

@@ -26,7 +26,10 @@ The half variant removes half of the first-level limbs, each with its leaves (a 
 leaves are one visual part; the 3D slab components split them into two symmetry groups, whose
 independent halving would leave leaves floating). The thickness variant of a 2D shape erodes its
 filled silhouette by 1, 2 or 3 pixels (at ``render_size``) before edge detection - the raster
-analogue of contraction: it thins branches and shrinks leaf clusters.
+analogue of contraction: it thins branches and shrinks leaf clusters. With
+``crown_outline_p > 0`` a drawing may also merge the leaves into one mass (a morphological
+closing) before edge detection: the crown becomes a cloud-like outline, the way people draw
+trees, instead of hundreds of leaf edges.
 
 Cost: the line drawer's set-up (curvature) dominates. The uncontracted half variant reuses the
 original's (:meth:`shapefam.render.lines.LineDrawer.restricted`: the removed halves are whole
@@ -87,6 +90,11 @@ class SketchConfig:
         Canny thresholds (0-255 intensity) for 2D shapes.
     style_strength : float
         Strength of the hand-drawn stroke-style pass, 0 = off (the thesis's clean lines).
+    crown_outline_p : float
+        2D trees: the chance that a drawing closes its leaves into one outline (see the module
+        docstring); 0 = never (every leaf edge drawn).
+    crown_closing : (float, float)
+        Range of the closing radius, as a fraction of ``render_size``, drawn uniformly.
     """
 
     image_size: int = 128
@@ -101,11 +109,14 @@ class SketchConfig:
     canny_low: float = 50.0
     canny_high: float = 150.0
     style_strength: float = 0.0
+    crown_outline_p: float = 0.0
+    crown_closing: tuple = (0.02, 0.05)
 
     def __post_init__(self):
         object.__setattr__(self, "contraction_levels", tuple(int(k) for k in self.contraction_levels))
         object.__setattr__(self, "erosion_px", tuple(int(k) for k in self.erosion_px))
         object.__setattr__(self, "line_kinds", tuple(self.line_kinds))
+        object.__setattr__(self, "crown_closing", tuple(float(r) for r in self.crown_closing))
         checks = [
             (isinstance(self.image_size, int) and 16 <= self.image_size <= 1024, "image_size", "in [16, 1024]"),
             (isinstance(self.render_size, int) and self.render_size >= self.image_size, "render_size",
@@ -124,6 +135,9 @@ class SketchConfig:
              f"a non-empty subset of {LINE_KINDS}"),
             (0 <= self.canny_low <= self.canny_high, "canny_low", "0 <= canny_low <= canny_high"),
             (0 <= self.style_strength <= 2, "style_strength", "in [0, 2]"),
+            (0 <= self.crown_outline_p <= 1, "crown_outline_p", "in [0, 1]"),
+            (len(self.crown_closing) == 2 and 0 < self.crown_closing[0] <= self.crown_closing[1] <= 0.25,
+             "crown_closing", "(low, high) with 0 < low <= high <= 0.25"),
         ]
         for ok, name, what in checks:
             if not ok:
@@ -390,18 +404,25 @@ class SketchGenerator:
         if has_half:
             removed = {int(g) for g in half_rng.choice(limbs, size=len(limbs) // 2, replace=False)}
         lo, hi = geom.bounds()
+        # its own stream: turning the crown outlines on leaves every other choice unchanged
+        crown_rng = np.random.default_rng([int(seed), 0xC20A, 0])
         out = []
         for spec in plan:
             wood = [w for w, g in zip(geom.wood, geom.wood_group) if spec.base == "original" or g not in removed]
             leaves = [q for q, g in zip(geom.leaves, geom.leaf_group) if spec.base == "original" or g not in removed]
-            filled = rasterize_polygons(wood, leaves, lo, hi, cfg.render_size)
+            closing = 0
+            if cfg.crown_outline_p > 0 and crown_rng.random() < cfg.crown_outline_p:
+                closing = int(round(crown_rng.uniform(*cfg.crown_closing) * cfg.render_size))
+            filled = (rasterize_with_crown_outline(wood, leaves, lo, hi, cfg.render_size, closing)
+                      if closing else rasterize_polygons(wood, leaves, lo, hi, cfg.render_size))
             if spec.contraction:
                 r = cfg.erosion_px[cfg.contraction_levels.index(spec.contraction)]
                 filled = erode_ink(filled, r)
             edges = canny_edges(filled, cfg.canny_low, cfg.canny_high)
             if cfg.line_width > 1.5:
                 edges = _widen(edges, cfg.line_width)
-            extra = {"removed_limbs": sorted(removed) if spec.base == "half" else []}
+            extra = {"removed_limbs": sorted(removed) if spec.base == "half" else [],
+                     "crown_closing_px": closing}
             out.append((spec, edges, extra))
         return out
 
@@ -431,6 +452,22 @@ def rasterize_polygons(wood, leaves, lo, hi, size: int, *, wood_tone: float = 0.
         for q in polys:
             cv2.fillPoly(img, [to_px(np.asarray(q, float))], value, cv2.LINE_AA, shift)
     return img.astype(np.float32) / 255.0
+
+
+def rasterize_with_crown_outline(wood, leaves, lo, hi, size: int, radius: int, *,
+                                 leaf_tone: float = 0.3) -> np.ndarray:
+    """:func:`rasterize_polygons`, with the leaves merged into one mass by a morphological
+    closing of ``radius`` pixels: gaps between leaves narrower than about ``2 radius`` fill in,
+    so edge detection traces the crown's outline rather than every leaf. Wood under the mass is
+    hidden, as in a drawn crown; wood showing through its holes stays."""
+    image = rasterize_polygons(wood, [], lo, hi, size)
+    if not leaves:
+        return image
+    mask = (rasterize_polygons([], leaves, lo, hi, size) < 0.5).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    image[closed > 0] = leaf_tone
+    return image
 
 
 def erode_ink(image: np.ndarray, radius: int) -> np.ndarray:

@@ -60,6 +60,7 @@ class DatasetPlan:
     human_tilt: float = 0.06      # corner displacement of the perspective tilt, fraction of side
     shard_size: int = 256
     front_view_only: bool = False  # draw 3D shapes from their first canonical view only
+    crown_outline_p: float = 0.0   # 2D trees: share of drawings with closed crown outlines
 
     def __post_init__(self):
         if self.shapes < 0 or self.human_shapes < 0 or self.variants < 1 or self.image_size < 32:
@@ -181,10 +182,11 @@ def _generator(ruleset: str, plan: DatasetPlan, style: str):
     size = min(2 * plan.image_size, plan.render_size)
     if style == "human":
         cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
-                           variants_per_shape=1, style_strength=plan.human_style)
+                           variants_per_shape=1, style_strength=plan.human_style,
+                           crown_outline_p=plan.crown_outline_p)
     else:
         cfg = SketchConfig(image_size=size, render_size=plan.render_size,
-                           variants_per_shape=plan.variants)
+                           variants_per_shape=plan.variants, crown_outline_p=plan.crown_outline_p)
     return rs, SketchGenerator(rs, cfg)
 
 
@@ -341,11 +343,15 @@ def _main(argv=None) -> None:
     ap.add_argument("--parts", default="train,human")
     ap.add_argument("--front-view-only", action="store_true")
     ap.add_argument("--workers", type=int, default=1, help="processes drawing sketches (default 1)")
+    ap.add_argument("--crown-outlines", type=float, default=0.0, metavar="P",
+                    help="2D trees: share of drawings whose leaves are closed into one crown "
+                         "outline (default 0)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     cv2.setNumThreads(1)
     plan = DatasetPlan(shapes=args.shapes, human_shapes=args.human_shapes, variants=args.variants,
-                       image_size=args.image_size, front_view_only=args.front_view_only)
+                       image_size=args.image_size, front_view_only=args.front_view_only,
+                       crown_outline_p=args.crown_outlines)
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     t = time.time()
     counts = generate_datasets(args.ruleset, args.out, plan, deadline=deadline,
