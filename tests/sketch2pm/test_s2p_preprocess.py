@@ -105,3 +105,10 @@ def test_fast_thinning_agrees_with_naive():
     m = cv2.dilate((rng.random((40, 40)) > 0.97).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     m[5:9, 2:38] = True
     assert np.array_equal(zhang_suen_thin(m), naive_zhang_suen(m))
+
+
+def test_thinning_agrees_with_naive_where_ink_touches_the_border():
+    rng = np.random.default_rng(1)
+    m = cv2.dilate((rng.random((30, 36)) > 0.9).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    m[0, :] = m[:, -1] = True
+    assert np.array_equal(zhang_suen_thin(m), naive_zhang_suen(m))
