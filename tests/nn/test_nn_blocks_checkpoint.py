@@ -53,3 +53,27 @@ def test_efficientnet_one_channel_stem_matches_rgb_on_grey_input():
     assert a.shape == (1, 1280)
     assert torch.allclose(a, b, atol=1e-4)
     assert float(a.abs().sum()) > 0
+
+
+def test_fuse_conv_bn_keeps_outputs_and_leaves_the_original():
+    from shapefam.nn.blocks import fuse_conv_bn
+    from shapefam.sketch2pm.networks import ModelSpec, build_model
+
+    torch.manual_seed(0)
+    net = build_model(ModelSpec("two_branch", "compact", 3, (4,), 64))
+    net.train()
+    for _ in range(3):  # non-trivial running statistics
+        net(torch.rand(8, 1, 64, 64))
+    net.eval()
+    for m in net.modules():  # and non-trivial affine parameters
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.2, 0.2)
+    fused = fuse_conv_bn(net)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
+    x = torch.rand(2, 1, 64, 64)
+    with torch.no_grad():
+        a, b = net(x), fused(x)
+    assert torch.allclose(a.continuous, b.continuous, atol=1e-5)
+    assert all(torch.allclose(p, q, atol=1e-4) for p, q in zip(a.discrete, b.discrete))

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from shapefam.errors import InputError
+from shapefam.nn.blocks import fuse_conv_bn
 from shapefam.sketch2pm.losses import top_k_combinations
 from shapefam.sketch2pm.networks import discrete_probabilities
 from shapefam.sketch2pm.preprocess import DEFAULT_STROKE_WIDTH, preprocess_sketch
@@ -56,7 +57,7 @@ class SketchPredictor:
 
     def __init__(self, model: torch.nn.Module, *, top_k: int = 3, preprocess: bool = True,
                  stroke_width: int = DEFAULT_STROKE_WIDTH):
-        self.model = model.eval()
+        self.model = fuse_conv_bn(model)  # an inference copy: batch norms folded
         self.spec = model.spec
         self.meta = getattr(model, "meta", {})
         self.top_k = int(top_k)
