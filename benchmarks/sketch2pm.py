@@ -50,8 +50,10 @@ DATA_COMMANDS = {
                 "--human-shapes 150 --front-view-only --image-size 128 --minutes 16   (stopped "
                 "after 6967 shapes)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 6000 --variants 2 "
-              "--human-shapes 150   (11.2 min, one worker)"],
+              "--human-shapes 150 --crown-outlines 0.5   (10.0 min, one worker)"],
 }
+# share of tree drawings whose leaves are closed into one crown outline, as people draw crowns
+CROWN_OUTLINES = {"trees": 0.5}
 TARGETS = {"a_top1": 0.97, "a_regression_error": 0.015, "b_top3": 0.90}
 
 log = logging.getLogger("sketch2pm-bench")
@@ -86,7 +88,8 @@ def cmd_data(args) -> None:
 
     w = work_dir(args) / args.ruleset
     plan = DatasetPlan(shapes=args.shapes, human_shapes=args.human_shapes, variants=args.variants,
-                       image_size=96, front_view_only=args.ruleset == "jewelry")
+                       image_size=96, front_view_only=args.ruleset == "jewelry",
+                       crown_outline_p=CROWN_OUTLINES.get(args.ruleset, 0.0))
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     if not args.resample_only:
         counts = generate_datasets(args.ruleset, w, plan, deadline=deadline,
@@ -179,7 +182,10 @@ def cmd_ship(args) -> None:
         # a retrain of some phases: the kept ones took the time the previous card recorded
         prev = dst / "metrics.json"
         before = json.loads(prev.read_text()) if prev.is_file() else {}
-        metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
+        if before.get("seconds") == metrics.get("seconds") and "kept_phases_seconds" in before:
+            metrics["kept_phases_seconds"] = before["kept_phases_seconds"]  # shipping it again
+        else:
+            metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
@@ -196,6 +202,7 @@ def cmd_ship(args) -> None:
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
                                                   "seconds_total": _total_seconds(metrics),
+                                                  "kept_phases_seconds": metrics.get("kept_phases_seconds"),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
                                                   "test": ev}, indent=1, default=float))
@@ -239,15 +246,15 @@ def _total_seconds(metrics: dict) -> float | None:
 
 
 def _training_time(cfg: dict, metrics: dict) -> str:
-    this = f"{(metrics.get('seconds') or 0) / 60:.1f} min"
+    this = (f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU "
+            f"({cfg['num_threads']} thread; another job ran on the other core)")
     if not cfg.get("init_checkpoint"):
-        return this
+        return this + "."
     phases = ", ".join(cfg.get("phases") or ())
     kept = metrics.get("kept_phases_seconds")
-    kept_text = (f"which took {kept / 60:.1f} min to train, all phases," if kept
-                 else "whose training time is unknown,")
-    return (f"{this} for the retrained phase(s) ({phases}), starting from the previous shipped "
-            f"network ({kept_text} per its model card), whose other phase is kept")
+    kept_text = f"{kept / 60:.1f} min for all its phases" if kept else "time unknown"
+    return (f"{this} for the retrained phase(s) ({phases}); the run started from the previous "
+            f"shipped network ({kept_text}, per its model card) and kept its other phase.")
 
 
 def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
@@ -294,8 +301,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + f", batch {cfg['batch_size']}, "
         f"augmentation on, up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}), "
         f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
-        f"{_training_time(cfg, metrics)} on a shared 2-core CPU ({cfg['num_threads']} "
-        "thread; another job ran on the other core).",
+        f"{_training_time(cfg, metrics)}",
         "",
         "## Metrics",
         "",
