@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -141,6 +142,24 @@ class _Branch:
     is_root: bool = False
 
 
+def _arc_length(pts: np.ndarray) -> np.ndarray:
+    """Cumulative length along a polyline (m, 2), starting at 0."""
+    s = np.zeros(len(pts))
+    np.cumsum(np.hypot(pts[1:, 0] - pts[:-1, 0], pts[1:, 1] - pts[:-1, 1]), out=s[1:])
+    return s
+
+
+@lru_cache(maxsize=64)
+def _ribbon_triangles(n: int) -> np.ndarray:
+    """Cap triangulation of a ribbon over ``n`` skeleton points (read-only, shared): vertex
+    ``i`` is right[i], ``2n-1-i`` is left[i]."""
+    i = np.arange(n - 1)
+    r0, r1, l0, l1 = i, i + 1, 2 * n - 1 - i, 2 * n - 2 - i
+    tri = np.concatenate([np.stack([r0, r1, l1], 1), np.stack([r0, l1, l0], 1)]).astype(np.int64)
+    tri.setflags(write=False)
+    return tri
+
+
 class _Grower:
     def __init__(self, fam: Family, p: dict, rng: np.random.Generator):
         self.f, self.p, self.rng = fam, p, rng
@@ -182,7 +201,7 @@ class _Grower:
         if len(pts) < 2:
             pts.append((x + 0.25 * seg * math.cos(b.angle), y + 0.25 * seg * max(0.2, math.sin(b.angle))))
         pts = np.array(pts)
-        t = np.linspace(0, 1, len(pts)) * (len(pts) - 1) / nseg
+        t = np.arange(len(pts)) / nseg
         tip = 0.25 if b.level == 0 else 0.35
         widths = b.width * (1 - (1 - tip) * t)
         if b.level == 0:
@@ -194,17 +213,13 @@ class _Grower:
         d[1:-1] = pts[2:] - pts[:-2]
         d[0], d[-1] = pts[1] - pts[0], pts[-1] - pts[-2]
         d /= np.sqrt((d * d).sum(1))[:, None] + 1e-12
-        nrm = np.stack([-d[:, 1], d[:, 0]], 1)
-        left = pts + 0.5 * widths[:, None] * nrm
-        right = pts - 0.5 * widths[:, None] * nrm
-        poly = np.vstack([right, left[::-1]])  # counter-clockwise: right side out, left side back
-        n = len(pts)
-        i = np.arange(n - 1)
-        # vertex index of right[i] = i, left[i] = 2n-1-i
-        r0, r1, l0, l1 = i, i + 1, 2 * n - 1 - i, 2 * n - 2 - i
-        tri = np.concatenate([np.stack([r0, r1, l1], 1), np.stack([r0, l1, l0], 1)])
+        half = (0.5 * widths)[:, None] * d[:, ::-1]   # (d_y, d_x): the normal is (-d_y, d_x)
+        half[:, 0] = -half[:, 0]
+        poly = np.empty((2 * len(pts), 2))
+        poly[:len(pts)] = pts - half                  # counter-clockwise: right side out,
+        poly[len(pts):] = (pts + half)[::-1]          # left side back
         self.out.wood.append(poly)
-        self.out.wood_triangles.append(tri.astype(np.int64))
+        self.out.wood_triangles.append(_ribbon_triangles(len(pts)))
         self.out.wood_group.append(group)
         self.out.wood_level.append(level)
 
@@ -247,8 +262,7 @@ class _Grower:
         out: list[_Branch] = []
         level = b.level + 1
         nseg = len(pts) - 1
-        seglen = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0], np.cumsum(seglen)])
+        s = _arc_length(pts)
 
         def at(t):
             x = np.interp(t * s[-1], s, pts[:, 0])
@@ -302,9 +316,9 @@ class _Grower:
                     length = ratio * b.length * (1 - 0.5 * t)
                 length *= 1 + 0.35 * p["light"] * (1 if math.cos(child_angle) > 0 else -1)
                 # crown width: stretch the horizontal part of the direction
-                v = np.array([p["crown_width"] * math.cos(child_angle), math.sin(child_angle)])
-                length *= float(np.linalg.norm(v))
-                child_angle = math.atan2(v[1], v[0])
+                vx, vy = p["crown_width"] * math.cos(child_angle), math.sin(child_angle)
+                length *= math.hypot(vx, vy)
+                child_angle = math.atan2(vy, vx)
                 cw = max(w * p["child_taper"] * (0.8 if level > 1 else 1.0), 0.004)
                 cw = min(cw, 0.9 * w)
                 group = b.group
@@ -328,10 +342,10 @@ class _Grower:
             for i in range(k):
                 u = (i + 0.5) / k * 2 - 1
                 a = tip_ang - u * math.radians(30 + 25 * p["branch_angle"]) + 0.1 * rng.standard_normal()
-                v = np.array([p["crown_width"] * math.cos(a), math.sin(a)])
-                length = b.length * f.ratios[0] * p["branch_length"] * 1.1 * float(np.linalg.norm(v))
+                vx, vy = p["crown_width"] * math.cos(a), math.sin(a)
+                length = b.length * f.ratios[0] * p["branch_length"] * 1.1 * math.hypot(vx, vy)
                 self.n_groups += 1
-                out.append(_Branch(tip_pos.copy(), math.atan2(v[1], v[0]), length,
+                out.append(_Branch(tip_pos.copy(), math.atan2(vy, vx), length,
                                    tip_w * 1.1 * p["child_taper"] / 0.7, 1, self.n_groups))
         elif 0 < b.level <= f.levels and b.splits_left > 0 and rng.random() < split_p:
             for sgn in (-1, 1):
@@ -346,8 +360,7 @@ class _Grower:
         size = f.leaf_size * p["leaves_size"]
         if size <= 0:
             return
-        seglen = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0], np.cumsum(seglen)])
+        s = _arc_length(pts)
         L = s[-1]
         t0 = 0.15 + 0.65 * p["leaf_cluster"] if not f.crown_at_top else 0.12
         if b.level == 0:
