@@ -50,10 +50,8 @@ DATA_COMMANDS = {
                 "--human-shapes 150 --front-view-only --image-size 128 --minutes 16   (stopped "
                 "after 6967 shapes)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 6000 --variants 2 "
-              "--human-shapes 150 --crown-outlines 0.5   (10.0 min, one worker)"],
+              "--human-shapes 150   (11.2 min, one worker)"],
 }
-# share of tree drawings whose leaves are closed into one crown outline, as people draw crowns
-CROWN_OUTLINES = {"trees": 0.5}
 TARGETS = {"a_top1": 0.97, "a_regression_error": 0.015, "b_top3": 0.90}
 
 log = logging.getLogger("sketch2pm-bench")
@@ -88,8 +86,7 @@ def cmd_data(args) -> None:
 
     w = work_dir(args) / args.ruleset
     plan = DatasetPlan(shapes=args.shapes, human_shapes=args.human_shapes, variants=args.variants,
-                       image_size=96, front_view_only=args.ruleset == "jewelry",
-                       crown_outline_p=CROWN_OUTLINES.get(args.ruleset, 0.0))
+                       image_size=96, front_view_only=args.ruleset == "jewelry")
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     if not args.resample_only:
         counts = generate_datasets(args.ruleset, w, plan, deadline=deadline,
@@ -274,7 +271,10 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         f"* **Data**: synthetic line drawings of `{ruleset}` shapes from "
         f"`shapefam.sketch2pm.evaluate.generate_datasets` ({ds.manifest['num_shapes']} training "
         f"shapes, {len(ds)} sketches, {plan.get('variants', '?')} variant(s) per shape, "
-        f"{'front view only' if plan.get('front_view_only') else 'canonical views'}), every image "
+        f"{'front view only' if plan.get('front_view_only') else 'canonical views'}"
+        + (f", {100 * plan['crown_outline_p']:.0f} % of the drawings with their leaves closed into "
+           "one crown outline" if plan.get("crown_outline_p") else "")
+        + "), every image "
         "normalized by `preprocess_sketch` (the function user sketches go through). "
         "Shape seeds % 5 == 0 are held out as test set (a); test set (b) is new shapes drawn with "
         "the hand-drawn stroke style and a perspective tilt that training never used.",
