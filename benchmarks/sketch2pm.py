@@ -177,12 +177,10 @@ def cmd_ship(args) -> None:
     metrics = json.loads((run / "metrics.json").read_text())
     if ck["config"].get("init_checkpoint"):
         # a retrain of some phases: the kept ones took the time the previous card recorded
+        # (when that card was itself a retrain, this run replaces its retrained phase)
         prev = dst / "metrics.json"
         before = json.loads(prev.read_text()) if prev.is_file() else {}
-        if before.get("seconds") == metrics.get("seconds") and "kept_phases_seconds" in before:
-            metrics["kept_phases_seconds"] = before["kept_phases_seconds"]  # shipping it again
-        else:
-            metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
+        metrics["kept_phases_seconds"] = before.get("kept_phases_seconds", before.get("seconds"))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
