@@ -107,8 +107,7 @@ def zhang_suen_thin(mask: np.ndarray) -> np.ndarray:
     8-neighbour code of every pixel with one correlation (codes fit in a byte, so the uint8
     filter is exact) and looks it up in a removal table. Whole-image OpenCV passes measured 4-5x
     faster than indexing the ink pixels with numpy, with identical skeletons."""
-    img = np.ascontiguousarray(mask, dtype=np.uint8)
-    img = (img > 0).astype(np.uint8)
+    img = (np.asarray(mask) > 0).astype(np.uint8)
     while True:
         changed = False
         for table in _ZS_TABLES:
