@@ -123,7 +123,8 @@ def train_config(args):
                             seed=args.seed, lr_classification=args.lr_classification,
                             lr_regression=args.lr_regression, batch_size=args.batch_size,
                             val_fraction=args.val_fraction,
-                            regression_dropout=args.regression_dropout, **pretrain)
+                            regression_dropout=args.regression_dropout,
+                            regression_pool=args.regression_pool, **pretrain)
 
 
 def cmd_train(args) -> None:
@@ -285,6 +286,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         f"--lr-regression {cfg['lr_regression']}"
         + (f" --regression-dropout {cfg['regression_dropout']}"
            if cfg.get("regression_dropout") is not None else "")
+        + (f" --regression-pool {cfg['regression_pool']}" if cfg.get("regression_pool") else "")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
@@ -901,6 +903,8 @@ def main(argv=None) -> None:
     p.add_argument("--val-fraction", type=float, default=0.1)
     p.add_argument("--pretrain-path", help="TU-Berlin backbone (shapefam train tu-berlin); default: none")
     p.add_argument("--regression-dropout", type=float, default=0.0)
+    p.add_argument("--regression-pool", type=int,
+                   help="output grid of the regression branch's backbone (default 2 x 2)")
     p.add_argument("--init-from", help="start from this trained network; with --phases "
                    "(default: regression) retrain only those phases")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression"))

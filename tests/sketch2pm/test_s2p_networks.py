@@ -51,6 +51,25 @@ def test_regression_branch_initialised_from_classification():
     assert not ids_r & ids_c
 
 
+def test_regression_pool_widens_only_the_regression_trunk():
+    net = build_model(ModelSpec("two_branch", "compact", 2, (3,), 64, hidden=(8,), regression_pool=3))
+    assert net.regression_trunk.backbone.out_features == 9 * 256
+    assert net.classification_trunk.backbone.out_features == 4 * 256
+    out = net.eval()(torch.rand(2, 1, 64, 64))
+    assert out.continuous.shape == (2, 2) and out.discrete[0].shape == (2, 3)
+    # from the classifier: every convolution is copied, the wider first fc layer keeps its start
+    fc_before = net.regression_trunk.fc[0].weight.detach().clone()
+    net.init_regression_from_classification()
+    r, c = net.regression_trunk.state_dict(), net.classification_trunk.state_dict()
+    conv = [k for k in r if k.startswith("backbone.")]
+    assert conv and all(torch.equal(r[k], c[k]) for k in conv)
+    assert torch.equal(net.regression_trunk.fc[0].weight, fc_before)
+    with pytest.raises(InputError, match="regression_pool"):
+        build_model(ModelSpec("shared", "compact", 2, (3,), 64, regression_pool=3))
+    with pytest.raises(InputError, match="compact"):
+        build_model(ModelSpec("two_branch", "alexnet", 2, (3,), 64, regression_pool=3))
+
+
 def test_heads_start_small():
     net = build_model(ModelSpec("two_branch", "compact", 2, (3,), 32, hidden=(8,)))
     w = net.heads.classification.weight.detach()

@@ -117,6 +117,25 @@ def test_regression_only_retrain_keeps_the_classifier(toy_data, tmp_path):
     assert TrainConfig.from_dict(json.loads((tmp_path / "again" / "config.json").read_text())) == cfg
 
 
+def test_regression_retrain_may_change_the_regression_grid(toy_data, tmp_path):
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                           phases=("regression",), regression_pool=3, **TINY)
+    run = train(cfg, toy_data, tmp_path / "wide")
+    after = load(run.best_checkpoint)
+    assert after.meta["spec"].regression_pool == 3
+    assert after.regression_trunk.backbone.out_features == 9 * 256
+    kept = load(first.best_checkpoint).classification_trunk.state_dict()
+    assert all(torch.equal(v, after.classification_trunk.state_dict()[k]) for k, v in kept.items())
+    # a run that trains the classifier too must match the checkpoint's network everywhere
+    both = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                            regression_pool=3, **TINY)
+    with pytest.raises(InputError, match="regression_pool"):
+        train(both, toy_data, tmp_path / "both")
+    with pytest.raises(InputError, match="regression_pool"):
+        TrainConfig.fast(regression_pool=0, **TINY)
+
+
 def test_retrain_options_are_checked(toy_data, tmp_path):
     with pytest.raises(InputError, match="init_checkpoint"):
         TrainConfig.fast(phases=("regression",), **TINY)

@@ -38,6 +38,9 @@ def register(subparsers) -> None:
                    help="step rate of the regression (or shared-trunk) phase")
     p.add_argument("--regression-dropout", type=float,
                    help="dropout of the regression branch (default: the preset's dropout)")
+    p.add_argument("--regression-pool", type=int, metavar="N",
+                   help="output grid (N x N) of the regression branch's compact backbone "
+                        "(default 2)")
     p.add_argument("--init-from", metavar="CHECKPOINT",
                    help="start from a trained network (a run's best.pt or a shipped model.pt)")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression", "joint"),
@@ -77,6 +80,7 @@ def run_sketch2pm(args) -> int:
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
                        ("augment", args.augment), ("val_fraction", args.val_fraction),
                        ("regression_dropout", args.regression_dropout),
+                       ("regression_pool", args.regression_pool),
                        ("init_checkpoint", args.init_from),
                        ("phases", tuple(args.phases) if args.phases else None)):
         if value is not None:

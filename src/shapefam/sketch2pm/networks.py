@@ -43,14 +43,14 @@ class CompactBackbone(nn.Module):
     A stride-2 stem, then per stage a stride-2 3x3 conv and, from the second stage on, one
     basic residual block (/32 in all). Plain 3x3 convolutions rather than depthwise-separable
     ones: on this CPU (oneDNN) they measured ~3x faster at batch 1 and ~1.7x faster to train
-    for the same widths. A 2x2 average pool keeps coarse layout (where the parts are matters
-    for proportions), giving ``4 * widths[-1]`` features.
+    for the same widths. A ``pool x pool`` average pool keeps coarse layout (where the parts
+    are matters for proportions), giving ``pool**2 * widths[-1]`` features.
     """
 
     default_image_size = 112
     default_hidden = (256,)
 
-    def __init__(self, widths: tuple[int, ...] = (24, 32, 64, 128, 256)):
+    def __init__(self, widths: tuple[int, ...] = (24, 32, 64, 128, 256), pool: int = 2):
         super().__init__()
         stem, *stages = widths
         layers: list[nn.Module] = [ConvBNAct(1, stem, 3, 2)]
@@ -61,8 +61,8 @@ class CompactBackbone(nn.Module):
                 layers.append(BasicResidual(w))
             ch = w
         self.features = nn.Sequential(*layers)
-        self.pool = nn.AdaptiveAvgPool2d(2)
-        self.out_features = 4 * ch
+        self.pool = nn.AdaptiveAvgPool2d(pool)
+        self.out_features = pool * pool * ch
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.pool(self.features(x)).flatten(1)
@@ -125,11 +125,16 @@ BACKBONES: dict[str, type[nn.Module]] = {
 }
 
 
-def make_backbone(name: str) -> nn.Module:
-    """Build a backbone by registry name."""
+def make_backbone(name: str, pool: int | None = None) -> nn.Module:
+    """Build a backbone by registry name; ``pool`` sets the compact backbone's output grid."""
     if name not in BACKBONES:
         raise InputError(f"unknown backbone {name!r} (choose from {sorted(BACKBONES)})", field="backbone")
-    return BACKBONES[name]()
+    if pool is None:
+        return BACKBONES[name]()
+    if name != "compact":
+        raise InputError(f"the output grid is a setting of the compact backbone only, not {name!r}",
+                         field="regression_pool")
+    return CompactBackbone(pool=int(pool))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,9 +144,10 @@ def make_backbone(name: str) -> nn.Module:
 class Trunk(nn.Module):
     """Backbone then fully connected ReLU layers with dropout: a sketch's feature vector h_L."""
 
-    def __init__(self, backbone: str, hidden: tuple[int, ...], dropout: float):
+    def __init__(self, backbone: str, hidden: tuple[int, ...], dropout: float,
+                 pool: int | None = None):
         super().__init__()
-        self.backbone = make_backbone(backbone)
+        self.backbone = make_backbone(backbone, pool)
         self.fc, self.out_features = mlp(self.backbone.out_features, tuple(hidden), dropout)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -167,6 +173,9 @@ class ModelSpec:
     image_size: int
     hidden: tuple[int, ...] | None = None   # None: the backbone's default
     dropout: float = 0.5
+    # output grid of the regression trunk's compact backbone (None: its default, 2 x 2); a finer
+    # grid keeps where the strokes are, which proportions depend on
+    regression_pool: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -218,7 +227,8 @@ class TwoBranchNet(nn.Module):
         super().__init__()
         self.spec = spec
         hidden = spec.resolved_hidden()
-        self.regression_trunk = Trunk(spec.backbone, hidden, spec.dropout) if spec.num_continuous else None
+        self.regression_trunk = (Trunk(spec.backbone, hidden, spec.dropout, spec.regression_pool)
+                                 if spec.num_continuous else None)
         self.classification_trunk = Trunk(spec.backbone, hidden, spec.dropout) if spec.discrete_sizes else None
         width = (self.regression_trunk or self.classification_trunk).out_features
         self.heads = _Heads(width, spec.num_continuous, spec.discrete_sizes)
@@ -240,9 +250,15 @@ class TwoBranchNet(nn.Module):
 
     def init_regression_from_classification(self) -> None:
         """Copy the classification trunk (conv + fully connected layers) into the regression
-        trunk: the thesis fine-tunes regression starting from the fine-tuned classifier."""
+        trunk: the thesis fine-tunes regression starting from the fine-tuned classifier. With
+        another output grid (``regression_pool``) the first fully connected layer has another
+        input width and keeps its random start; everything else is copied."""
         if self.regression_trunk is not None and self.classification_trunk is not None:
-            self.regression_trunk.load_state_dict(self.classification_trunk.state_dict())
+            mine = self.regression_trunk.state_dict()
+            theirs = {k: v for k, v in self.classification_trunk.state_dict().items()
+                      if mine[k].shape == v.shape}
+            mine.update(theirs)
+            self.regression_trunk.load_state_dict(mine)
 
     def trunks(self) -> list[Trunk]:
         return [t for t in (self.regression_trunk, self.classification_trunk) if t is not None]
@@ -253,6 +269,9 @@ class SharedTrunkNet(nn.Module):
 
     def __init__(self, spec: ModelSpec):
         super().__init__()
+        if spec.regression_pool is not None:
+            raise InputError("regression_pool is a setting of the two-branch network (the shared "
+                             "trunk has one backbone for both outputs)", field="regression_pool")
         self.spec = spec
         self.trunk = Trunk(spec.backbone, spec.resolved_hidden(), spec.dropout)
         self.heads = _Heads(self.trunk.out_features, spec.num_continuous, spec.discrete_sizes)

@@ -112,7 +112,8 @@ def model_spec(config: TrainConfig, num_continuous: int, discrete_sizes) -> Mode
                          field="backbone")
     size = config.image_size or BACKBONES[config.backbone].default_image_size
     return ModelSpec(config.architecture, config.backbone, int(num_continuous),
-                     tuple(int(n) for n in discrete_sizes), int(size), config.hidden, config.dropout)
+                     tuple(int(n) for n in discrete_sizes), int(size), config.hidden, config.dropout,
+                     config.regression_pool)
 
 
 def apply_pretraining(model: nn.Module, config: TrainConfig) -> None:
@@ -178,7 +179,10 @@ def _phases(model: nn.Module, config: TrainConfig) -> list[str]:
 
 
 def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig) -> None:
-    """Start from a trained network's weights (a run checkpoint or a shipped, compressed one)."""
+    """Start from a trained network's weights (a run checkpoint or a shipped, compressed one).
+
+    The regression trunk's output grid may differ when only the regression phase is trained
+    (it restarts from the classifier anyway): the tensors of another shape keep their start."""
     if not config.init_checkpoint:
         return
     from shapefam.sketch2pm.suggest import load_network
@@ -186,11 +190,16 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     init = load_network(config.init_checkpoint)
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
-    differ = sorted(k for k in mine if k != "dropout" and mine[k] != theirs.get(k))
+    free = {"dropout"}
+    if config.phases is not None and "classification" not in config.phases:
+        free.add("regression_pool")
+    differ = sorted(k for k in mine if k not in free and mine[k] != theirs.get(k))
     if differ:
         raise InputError(f"the checkpoint's network differs from this run's in {differ}",
                          path=config.init_checkpoint, field="init_checkpoint")
-    model.load_state_dict(init.state_dict())
+    state = model.state_dict()
+    state.update({k: v for k, v in init.state_dict().items() if state[k].shape == v.shape})
+    model.load_state_dict(state)
 
 
 def set_regression_dropout(model: nn.Module, config: TrainConfig) -> None:
