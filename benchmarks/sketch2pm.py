@@ -124,7 +124,8 @@ def train_config(args):
                             lr_regression=args.lr_regression, batch_size=args.batch_size,
                             val_fraction=args.val_fraction,
                             regression_dropout=args.regression_dropout,
-                            regression_pool=args.regression_pool, **pretrain)
+                            regression_pool=args.regression_pool,
+                            classification_pool=args.classification_pool, **pretrain)
 
 
 def cmd_train(args) -> None:
@@ -253,6 +254,15 @@ def _training_time(cfg: dict, metrics: dict) -> str:
             f"shipped network ({kept_text}, per its model card) and kept its other phase.")
 
 
+def _grid_note(spec: dict) -> str:
+    """How each branch's backbone output is pooled, when not the default 2 x 2 of both."""
+    grids = [spec.get("regression_pool") or 2, spec.get("classification_pool") or 2]
+    if grids == [2, 2]:
+        return ""
+    return (f"backbone output pooled to {grids[0]} x {grids[0]} (regression branch) and "
+            f"{grids[1]} x {grids[1]} (classification branch), ")
+
+
 def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
     cfg = ck["config"]
     final = metrics.get("final", {})
@@ -263,6 +273,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "",
         f"* **Network**: {arch.replace('_', '-')} ({'thesis Fig. 2.1: separate regression and classification sub-networks' if arch == 'two_branch' else 'one shared trunk'}), "
         f"`{cfg['backbone']}` backbone, {ck['spec']['image_size']} x {ck['spec']['image_size']} input, "
+        + _grid_note(ck["spec"])
         + (metrics["kept_pretraining"] if "kept_pretraining" in metrics
            else pretraining_note(cfg.get("pretrain_path"))
            if cfg.get("pretrain") == "tu-berlin" else f"pre-training: {cfg.get('pretrain', 'none')}")
@@ -287,6 +298,8 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + (f" --regression-dropout {cfg['regression_dropout']}"
            if cfg.get("regression_dropout") is not None else "")
         + (f" --regression-pool {cfg['regression_pool']}" if cfg.get("regression_pool") else "")
+        + (f" --classification-pool {cfg['classification_pool']}"
+           if cfg.get("classification_pool") else "")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
@@ -391,6 +404,7 @@ def cmd_eval(args) -> None:
                                 for p, d in sets.items()}
             return loaded[size]
 
+        previous = rows.get(r, {})
         out = rows[r] = {}
         nets, trained_on = {}, {}
         if (MODELS / r / "model.pt").is_file():  # the shipped (int8) model is what users get
@@ -411,6 +425,10 @@ def cmd_eval(args) -> None:
         from shapefam.sketch2pm.networks import discrete_probabilities
         from shapefam.sketch2pm.suggest import rank_combinations
         from shapefam.sketch2pm.train import images_to_input
+        if args.keep_missing:  # comparison rows whose runs are not in WORK: keep, marked
+            for name, res in previous.items():
+                if "no pre-training" in name and name not in nets:
+                    out[name] = {**res, "carried_over": True}
         for name, model in nets.items():
             t0 = time.time()
             res = {}
@@ -829,6 +847,8 @@ def markdown(results: dict) -> str:
             if name.startswith("_"):
                 continue
             a, b = res.get("test_a", {}), res.get("test_b", {})
+            if res.get("carried_over"):
+                name += " (from an earlier eval run; its run is not in WORK)"
             lines.append(f"| {name} | {res.get('input_px', '-')} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
                          f"{_regr(a)} | {_fmt(b.get('top1'))} | "
@@ -905,6 +925,8 @@ def main(argv=None) -> None:
     p.add_argument("--regression-dropout", type=float, default=0.0)
     p.add_argument("--regression-pool", type=int,
                    help="output grid of the regression branch's backbone (default 2 x 2)")
+    p.add_argument("--classification-pool", type=int,
+                   help="output grid of the classification branch's backbone (default 2 x 2)")
     p.add_argument("--init-from", help="start from this trained network; with --phases "
                    "(default: regression) retrain only those phases")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression"))
@@ -922,6 +944,9 @@ def main(argv=None) -> None:
     p.add_argument("--baselines", action="store_true")
     p.add_argument("--baseline-train", type=int, default=3000, help="cap on baseline training sketches")
     p.add_argument("--limit", type=int, help="at most this many test sketches per set")
+    p.add_argument("--keep-missing", action="store_true",
+                   help="keep the previous results' no-pre-training comparison rows whose runs "
+                        "are not in WORK (marked as such in the table)")
     p.set_defaults(func=cmd_eval)
     p = sub.add_parser("speed")
     p.add_argument("--repeats", type=int, default=20)

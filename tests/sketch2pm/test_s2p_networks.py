@@ -66,6 +66,10 @@ def test_regression_pool_widens_only_the_regression_trunk():
     assert torch.equal(net.regression_trunk.fc[0].weight, fc_before)
     with pytest.raises(InputError, match="regression_pool"):
         build_model(ModelSpec("shared", "compact", 2, (3,), 64, regression_pool=3))
+    wide = build_model(ModelSpec("two_branch", "compact", 2, (3,), 64, hidden=(8,),
+                                 classification_pool=3))
+    assert wide.classification_trunk.backbone.out_features == 9 * 256
+    assert wide.regression_trunk.backbone.out_features == 4 * 256
     with pytest.raises(InputError, match="compact"):
         build_model(ModelSpec("two_branch", "alexnet", 2, (3,), 64, regression_pool=3))
 

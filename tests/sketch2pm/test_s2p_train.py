@@ -127,13 +127,14 @@ def test_regression_retrain_may_change_the_regression_grid(toy_data, tmp_path):
     assert after.regression_trunk.backbone.out_features == 9 * 256
     kept = load(first.best_checkpoint).classification_trunk.state_dict()
     assert all(torch.equal(v, after.classification_trunk.state_dict()[k]) for k, v in kept.items())
-    # a run that trains the classifier too must match the checkpoint's network everywhere
-    both = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
-                            regression_pool=3, **TINY)
+    # a kept branch must match the checkpoint's network
+    kept_regression = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                                       phases=("classification",), regression_pool=3, **TINY)
     with pytest.raises(InputError, match="regression_pool"):
-        train(both, toy_data, tmp_path / "both")
-    with pytest.raises(InputError, match="regression_pool"):
-        TrainConfig.fast(regression_pool=0, **TINY)
+        train(kept_regression, toy_data, tmp_path / "kept")
+    for name in ("regression_pool", "classification_pool"):
+        with pytest.raises(InputError, match=name):
+            TrainConfig.fast(**{name: 0}, **TINY)
 
 
 def test_retrain_options_are_checked(toy_data, tmp_path):

@@ -41,6 +41,8 @@ def register(subparsers) -> None:
     p.add_argument("--regression-pool", type=int, metavar="N",
                    help="output grid (N x N) of the regression branch's compact backbone "
                         "(default 2)")
+    p.add_argument("--classification-pool", type=int, metavar="N",
+                   help="the same for the classification branch (default 2)")
     p.add_argument("--init-from", metavar="CHECKPOINT",
                    help="start from a trained network (a run's best.pt or a shipped model.pt)")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression", "joint"),
@@ -81,6 +83,7 @@ def run_sketch2pm(args) -> int:
                        ("augment", args.augment), ("val_fraction", args.val_fraction),
                        ("regression_dropout", args.regression_dropout),
                        ("regression_pool", args.regression_pool),
+                       ("classification_pool", args.classification_pool),
                        ("init_checkpoint", args.init_from),
                        ("phases", tuple(args.phases) if args.phases else None)):
         if value is not None:

@@ -35,6 +35,7 @@ class TrainConfig:
     dropout: float = 0.5
     regression_dropout: float | None = None  # the regression trunk's dropout; None: ``dropout``
     regression_pool: int | None = None   # the regression trunk's output grid; None: the backbone's
+    classification_pool: int | None = None  # the same for the classification trunk
     optimizer: str = "sgd"               # "sgd" | "adamw"
     lr_classification: float = 0.01
     lr_regression: float = 0.0001
@@ -66,9 +67,10 @@ class TrainConfig:
             (0.0 <= self.dropout < 1.0, "dropout", "in [0, 1)"),
             (self.regression_dropout is None or 0.0 <= self.regression_dropout < 1.0,
              "regression_dropout", "None or in [0, 1)"),
-            (self.regression_pool is None or (isinstance(self.regression_pool, int)
-                                              and 1 <= self.regression_pool <= 8),
-             "regression_pool", "None or an integer in [1, 8]"),
+            *[(getattr(self, name) is None or (isinstance(getattr(self, name), int)
+                                               and 1 <= getattr(self, name) <= 8),
+               name, "None or an integer in [1, 8]")
+              for name in ("regression_pool", "classification_pool")],
             (self.phases is None or (len(self.phases) > 0 and set(self.phases) <= set(PHASE_CHOICES)),
              "phases", f"None or a non-empty subset of {PHASE_CHOICES}"),
             (self.phases is None or "classification" in self.phases or bool(self.init_checkpoint),

@@ -173,9 +173,10 @@ class ModelSpec:
     image_size: int
     hidden: tuple[int, ...] | None = None   # None: the backbone's default
     dropout: float = 0.5
-    # output grid of the regression trunk's compact backbone (None: its default, 2 x 2); a finer
-    # grid keeps where the strokes are, which proportions depend on
+    # output grid of each trunk's compact backbone (None: its default, 2 x 2); a finer grid
+    # keeps where the strokes are, which proportions depend on
     regression_pool: int | None = None
+    classification_pool: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -229,7 +230,8 @@ class TwoBranchNet(nn.Module):
         hidden = spec.resolved_hidden()
         self.regression_trunk = (Trunk(spec.backbone, hidden, spec.dropout, spec.regression_pool)
                                  if spec.num_continuous else None)
-        self.classification_trunk = Trunk(spec.backbone, hidden, spec.dropout) if spec.discrete_sizes else None
+        self.classification_trunk = (Trunk(spec.backbone, hidden, spec.dropout, spec.classification_pool)
+                                     if spec.discrete_sizes else None)
         width = (self.regression_trunk or self.classification_trunk).out_features
         self.heads = _Heads(width, spec.num_continuous, spec.discrete_sizes)
 
@@ -269,9 +271,10 @@ class SharedTrunkNet(nn.Module):
 
     def __init__(self, spec: ModelSpec):
         super().__init__()
-        if spec.regression_pool is not None:
-            raise InputError("regression_pool is a setting of the two-branch network (the shared "
-                             "trunk has one backbone for both outputs)", field="regression_pool")
+        for name in ("regression_pool", "classification_pool"):
+            if getattr(spec, name) is not None:
+                raise InputError(f"{name} is a setting of the two-branch network (the shared "
+                                 "trunk has one backbone for both outputs)", field=name)
         self.spec = spec
         self.trunk = Trunk(spec.backbone, spec.resolved_hidden(), spec.dropout)
         self.heads = _Heads(self.trunk.out_features, spec.num_continuous, spec.discrete_sizes)

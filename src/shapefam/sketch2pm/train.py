@@ -113,7 +113,7 @@ def model_spec(config: TrainConfig, num_continuous: int, discrete_sizes) -> Mode
     size = config.image_size or BACKBONES[config.backbone].default_image_size
     return ModelSpec(config.architecture, config.backbone, int(num_continuous),
                      tuple(int(n) for n in discrete_sizes), int(size), config.hidden, config.dropout,
-                     config.regression_pool)
+                     config.regression_pool, config.classification_pool)
 
 
 def apply_pretraining(model: nn.Module, config: TrainConfig) -> None:
@@ -181,8 +181,8 @@ def _phases(model: nn.Module, config: TrainConfig) -> list[str]:
 def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig) -> None:
     """Start from a trained network's weights (a run checkpoint or a shipped, compressed one).
 
-    The regression trunk's output grid may differ when only the regression phase is trained
-    (it restarts from the classifier anyway): the tensors of another shape keep their start."""
+    A trunk's output grid may differ when its phase is trained (the regression trunk restarts
+    from the classifier anyway): the tensors of another shape keep their start."""
     if not config.init_checkpoint:
         return
     from shapefam.sketch2pm.suggest import load_network
@@ -191,8 +191,8 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
     free = {"dropout"}
-    if config.phases is not None and "classification" not in config.phases:
-        free.add("regression_pool")
+    for phase in _phases(model, config):
+        free.add(f"{phase}_pool")
     differ = sorted(k for k in mine if k not in free and mine[k] != theirs.get(k))
     if differ:
         raise InputError(f"the checkpoint's network differs from this run's in {differ}",
