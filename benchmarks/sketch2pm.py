@@ -848,7 +848,7 @@ def markdown(results: dict) -> str:
                 continue
             a, b = res.get("test_a", {}), res.get("test_b", {})
             if res.get("carried_over"):
-                name += " (from an earlier eval run; its run is not in WORK)"
+                name += " (measured by an earlier eval run, on the test sets of that time; its run is not in WORK)"
             lines.append(f"| {name} | {res.get('input_px', '-')} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
                          f"{_regr(a)} | {_fmt(b.get('top1'))} | "
