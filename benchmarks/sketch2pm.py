@@ -43,12 +43,14 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 }
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
-    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 20000 "
+    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 32000 "
                    "--variants 1 --human-shapes 150   (run as --shapes 5000, 7.3 min, then resumed "
-                   "with --shapes 20000, 23.5 min; one worker each)"],
-    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 9000 --variants 1 "
-                "--human-shapes 150 --front-view-only --image-size 128 --minutes 16   (stopped "
-                "after 6967 shapes)"],
+                   "with --shapes 20000, 23.5 min, then with --shapes 32000 --parts train, 17.3 min; "
+                   "one worker each)"],
+    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 12000 --variants 1 "
+                "--human-shapes 150 --front-view-only --image-size 128   (run as --shapes 9000 "
+                "--minutes 16, stopped after 6967 shapes, then resumed with --shapes 12000 "
+                "--parts train, 8.6 min; one worker each)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 6000 --variants 2 "
               "--human-shapes 150   (11.2 min, one worker)"],
 }
@@ -183,6 +185,7 @@ def cmd_ship(args) -> None:
         prev = dst / "metrics.json"
         before = json.loads(prev.read_text()) if prev.is_file() else {}
         metrics["kept_phases_seconds"] = before.get("kept_phases_seconds", before.get("seconds"))
+        metrics["kept_phases_train_rows"] = before.get("kept_phases_train_rows", before.get("train_rows"))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
@@ -200,6 +203,7 @@ def cmd_ship(args) -> None:
                                                   "seconds": metrics.get("seconds"),
                                                   "seconds_total": _total_seconds(metrics),
                                                   "kept_phases_seconds": metrics.get("kept_phases_seconds"),
+                                                  "kept_phases_train_rows": metrics.get("kept_phases_train_rows"),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
                                                   "test": ev}, indent=1, default=float))
@@ -250,8 +254,12 @@ def _training_time(cfg: dict, metrics: dict) -> str:
     phases = ", ".join(cfg.get("phases") or ())
     kept = metrics.get("kept_phases_seconds")
     kept_text = f"{kept / 60:.1f} min for all its phases" if kept else "time unknown"
+    rows = metrics.get("kept_phases_train_rows")
+    rows_text = (f"; the kept phase was trained on {rows} sketches of an earlier, smaller version "
+                 "of the dataset" if rows and rows != metrics.get("train_rows") else "")
     return (f"{this} for the retrained phase(s) ({phases}); the run started from the previous "
-            f"shipped network ({kept_text}, per its model card) and kept its other phase.")
+            f"shipped network ({kept_text}, per its model card) and kept its other phase"
+            f"{rows_text}.")
 
 
 def _grid_note(spec: dict) -> str:
@@ -587,7 +595,8 @@ def cmd_quick(args) -> None:
                                     human_shapes=args.human_shapes, variants=2 if r == "trees" else 1,
                                     minutes=None, parts="train,human", resample_only=False))
     cmd_eval(argparse.Namespace(work=args.work, threads=args.threads, rulesets=list(RULESETS),
-                                baselines=True, baseline_train=3000, limit=None))
+                                baselines=True, baseline_train=3000, limit=None,
+                                keep_missing=False))
     cmd_speed(argparse.Namespace(work=args.work, threads=1, repeats=20))
 
 
@@ -848,7 +857,8 @@ def markdown(results: dict) -> str:
                 continue
             a, b = res.get("test_a", {}), res.get("test_b", {})
             if res.get("carried_over"):
-                name += " (measured by an earlier eval run, on the test sets of that time; its run is not in WORK)"
+                name += (" (measured by an earlier eval run, on the test sets of that time; "
+                         "its run is not in WORK)")
             lines.append(f"| {name} | {res.get('input_px', '-')} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
                          f"{_regr(a)} | {_fmt(b.get('top1'))} | "
