@@ -433,10 +433,6 @@ def cmd_eval(args) -> None:
         from shapefam.sketch2pm.networks import discrete_probabilities
         from shapefam.sketch2pm.suggest import rank_combinations
         from shapefam.sketch2pm.train import images_to_input
-        if args.keep_missing:  # comparison rows whose runs are not in WORK: keep, marked
-            for name, res in previous.items():
-                if "no pre-training" in name and name not in nets:
-                    out[name] = {**res, "carried_over": True}
         for name, model in nets.items():
             t0 = time.time()
             res = {}
@@ -452,6 +448,10 @@ def cmd_eval(args) -> None:
                                                              data_dir(w, "train", model.spec.image_size))
             out[name] = res
             log.info("%s %s: %s (%.0f s)", r, name, res, time.time() - t0)
+        if args.keep_missing:  # comparison rows whose runs are not in WORK: keep, marked
+            for name, res in previous.items():
+                if "no pre-training" in name and name not in nets:
+                    out[name] = {**res, "carried_over": True}
         if args.baselines:
             size = nets["two-branch CNN (ours, shipped)"].spec.image_size if nets else MODEL_SIZE
             test = test_sets(size)
