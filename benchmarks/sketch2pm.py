@@ -181,11 +181,19 @@ def cmd_ship(args) -> None:
     metrics = json.loads((run / "metrics.json").read_text())
     if ck["config"].get("init_checkpoint"):
         # a retrain of some phases: the kept ones took the time the previous card recorded
-        # (when that card was itself a retrain, this run replaces its retrained phase)
         prev = dst / "metrics.json"
         before = json.loads(prev.read_text()) if prev.is_file() else {}
-        metrics["kept_phases_seconds"] = before.get("kept_phases_seconds", before.get("seconds"))
-        metrics["kept_phases_train_rows"] = before.get("kept_phases_train_rows", before.get("train_rows"))
+        phases = list(ck["config"].get("phases") or ())
+        metrics["retrained_phases"] = phases
+        # cards before "retrained_phases" was recorded were all regression retrains
+        earlier = before.get("retrained_phases",
+                             ["regression"] if "kept_phases_seconds" in before else None)
+        if earlier == phases:  # replaces the previous retrain: what it kept stays kept
+            metrics["kept_phases_seconds"] = before.get("kept_phases_seconds")
+            metrics["kept_phases_train_rows"] = before.get("kept_phases_train_rows")
+        else:  # everything the previous network took is kept
+            metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
+            metrics["kept_phases_train_rows"] = before.get("train_rows")
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
@@ -204,6 +212,7 @@ def cmd_ship(args) -> None:
                                                   "seconds_total": _total_seconds(metrics),
                                                   "kept_phases_seconds": metrics.get("kept_phases_seconds"),
                                                   "kept_phases_train_rows": metrics.get("kept_phases_train_rows"),
+                                                  "retrained_phases": metrics.get("retrained_phases"),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
                                                   "test": ev}, indent=1, default=float))
@@ -253,10 +262,12 @@ def _training_time(cfg: dict, metrics: dict) -> str:
         return this + "."
     phases = ", ".join(cfg.get("phases") or ())
     kept = metrics.get("kept_phases_seconds")
-    kept_text = f"{kept / 60:.1f} min for all its phases" if kept else "time unknown"
+    kept_text = f"{kept / 60:.1f} min of training in all" if kept else "time unknown"
     rows = metrics.get("kept_phases_train_rows")
     rows_text = (f"; the kept phase was trained on {rows} sketches of an earlier, smaller version "
-                 "of the dataset" if rows and rows != metrics.get("train_rows") else "")
+                 "of the dataset (so the kept branch's validation figures below include shapes it "
+                 "was trained on; test sets (a) and (b) hold no training shape)"
+                 if rows and rows != metrics.get("train_rows") else "")
     return (f"{this} for the retrained phase(s) ({phases}); the run started from the previous "
             f"shipped network ({kept_text}, per its model card) and kept its other phase"
             f"{rows_text}.")
