@@ -190,7 +190,9 @@ def cmd_ship(args) -> None:
                              ["regression"] if "kept_phases_seconds" in before else None)
         if earlier == phases:  # replaces the previous retrain: what it kept stays kept
             metrics["kept_phases_seconds"] = before.get("kept_phases_seconds")
-            metrics["kept_phases_train_rows"] = before.get("kept_phases_train_rows")
+            # (cards before it was recorded: the retrain used its kept phase's data)
+            metrics["kept_phases_train_rows"] = (before.get("kept_phases_train_rows")
+                                                 or before.get("train_rows"))
         else:  # everything the previous network took is kept
             metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
             metrics["kept_phases_train_rows"] = before.get("train_rows")
