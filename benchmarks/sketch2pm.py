@@ -333,16 +333,21 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
            if cfg.get("regression_dropout") is not None else "")
         + f", batch {cfg['batch_size']}, "
         f"augmentation on, up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}), "
-        f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
-        f"{_training_time(cfg, metrics)}",
+        + (f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
+           if metrics.get("val_rows") else
+           f"{metrics.get('train_rows')} training sketches and no validation split (every "
+           "epoch run, the one of lowest training loss kept; judged on the test sets below), ")
+        + _training_time(cfg, metrics),
         "",
         "## Metrics",
         "",
         "| set | sketches | top-1 | top-3 | regression error |",
         "|---|---|---|---|---|",
-        f"| validation (training split) | {metrics.get('val_rows')} | {_fmt(final.get('val_top1'))} | "
-        f"{_fmt(final.get('val_top3'))} | {_fmt(final.get('val_regression_error'))} |",
     ]
+    if metrics.get("val_rows"):
+        lines.append(f"| validation (training split) | {metrics.get('val_rows')} | "
+                     f"{_fmt(final.get('val_top1'))} | {_fmt(final.get('val_top3'))} | "
+                     f"{_fmt(final.get('val_regression_error'))} |")
     for part, name in (("test_a", "(a) held-out shapes"), ("test_b", "(b) human-like style")):
         if part in ev:
             e = ev[part]

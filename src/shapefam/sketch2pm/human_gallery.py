@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import zlib
 from pathlib import Path
 
 import cv2
@@ -147,7 +148,6 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
 
     out = Path(out_dir)
     (out / "rows").mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
     sections: dict[str, list] = {}
     per_rs: dict[str, dict] = {}
     records = []
@@ -179,7 +179,9 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
             scores.append(chamfer_distance(sketch, d))
             name = "+".join(s.discrete.values())
             labels.append(f"{s.rank}. {name[:18]} {s.probability:.2f}")
-        rand = [chamfer_distance(sketch, pool[j]) for j in rng.choice(len(pool), min(k, len(pool)), replace=False)]
+        # the random baseline's picks depend on the sketch only, not on what ran before it
+        pick = np.random.default_rng([seed, zlib.crc32(sketch.tobytes())])
+        rand = [chamfer_distance(sketch, pool[j]) for j in pick.choice(len(pool), min(k, len(pool)), replace=False)]
         retr = ([chamfer_distance(sketch, preprocess_sketch(t, size)) for t in _nearest_training(index, img, k)]
                 if index is not None else [])
         row = sketch_row(img, drawings, previews, labels)
@@ -228,7 +230,6 @@ def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: in
 
     ds = tu_berlin(data_root)
     available = set(models or {}) | set(shipped_models())
-    rng = np.random.default_rng(seed)
     items = []
     for r in rulesets or CATEGORIES:
         if r not in available:
@@ -239,6 +240,8 @@ def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: in
                 log.warning("TU-Berlin has no category %r", cat)
                 continue
             n = ds.count(cat)
+            # one generator per category: the same sketches whichever rule sets run
+            rng = np.random.default_rng([seed, zlib.crc32(f"{r}/{cat}".encode())])
             for j in sorted(rng.choice(n, min(per_category, n), replace=False)):
                 items.append((r, cat, ds.image(cat, int(j))))
     if not items:
