@@ -133,12 +133,19 @@ def make_backbone(name: str, pool: int | None = None) -> nn.Module:
         return BACKBONES[name]()
     if name != "compact":
         raise InputError(f"the output grid is a setting of the compact backbone only, not {name!r}",
-                         field="regression_pool")
+                         field="pool")
     return CompactBackbone(pool=int(pool))
 
 
 # ---------------------------------------------------------------------------------------------
 # trunks and heads
+
+
+def load_matching(module: nn.Module, state: dict) -> None:
+    """Load the tensors of ``state`` whose shapes match ``module``'s; the others keep theirs."""
+    mine = module.state_dict()
+    mine.update({k: v for k, v in state.items() if k in mine and mine[k].shape == v.shape})
+    module.load_state_dict(mine)
 
 
 class Trunk(nn.Module):
@@ -256,11 +263,7 @@ class TwoBranchNet(nn.Module):
         another output grid (``regression_pool``) the first fully connected layer has another
         input width and keeps its random start; everything else is copied."""
         if self.regression_trunk is not None and self.classification_trunk is not None:
-            mine = self.regression_trunk.state_dict()
-            theirs = {k: v for k, v in self.classification_trunk.state_dict().items()
-                      if mine[k].shape == v.shape}
-            mine.update(theirs)
-            self.regression_trunk.load_state_dict(mine)
+            load_matching(self.regression_trunk, self.classification_trunk.state_dict())
 
     def trunks(self) -> list[Trunk]:
         return [t for t in (self.regression_trunk, self.classification_trunk) if t is not None]

@@ -37,7 +37,7 @@ from shapefam.sketch2pm.config import TrainConfig
 from shapefam.sketch2pm.losses import (discrete_metrics, log_loss, masked_squared_loss,
                                        regression_error)
 from shapefam.sketch2pm.networks import (BACKBONES, ModelSpec, TwoBranchNet, build_model,
-                                         discrete_probabilities)
+                                         discrete_probabilities, load_matching)
 
 log = logging.getLogger(__name__)
 
@@ -197,9 +197,7 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     if differ:
         raise InputError(f"the checkpoint's network differs from this run's in {differ}",
                          path=config.init_checkpoint, field="init_checkpoint")
-    state = model.state_dict()
-    state.update({k: v for k, v in init.state_dict().items() if state[k].shape == v.shape})
-    model.load_state_dict(state)
+    load_matching(model, init.state_dict())
 
 
 def set_regression_dropout(model: nn.Module, config: TrainConfig) -> None:
