@@ -862,7 +862,8 @@ def markdown(results: dict) -> str:
         d = acc[r].get("_data", {})
         th = THESIS[r]
         lines += [f"## {r}", "",
-                  f"Training sketches: {d.get('train', '?')} ({d.get('train_shapes', '?')} shapes); "
+                  f"Training set in WORK: {d.get('train', '?')} sketches ({d.get('train_shapes', '?')} "
+                  "shapes; each row's own count is in its 'train sketches' column); "
                   f"test (a): {d.get('test_a', '?')}, test (b): {d.get('test_b', '?')} sketches. "
                   f"Thesis: top-1 {100 * th['top1']:.1f}%, regression error "
                   f"{100 * th['regression_error']:.1f}%. Targets: (a) top-1 >= 97%, error <= 1.5%; "
