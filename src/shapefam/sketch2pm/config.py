@@ -11,6 +11,12 @@ PRETRAIN_CHOICES = ("none", "imagenet", "tu-berlin")
 PHASE_CHOICES = ("classification", "regression", "joint")
 
 
+def _is_grid(value) -> bool:
+    """A backbone output grid setting: None (the default) or a side of 1 to 8 cells."""
+    return value is None or (isinstance(value, int) and not isinstance(value, bool)
+                             and 1 <= value <= 8)
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Settings of one training run.
@@ -67,9 +73,7 @@ class TrainConfig:
             (0.0 <= self.dropout < 1.0, "dropout", "in [0, 1)"),
             (self.regression_dropout is None or 0.0 <= self.regression_dropout < 1.0,
              "regression_dropout", "None or in [0, 1)"),
-            *[(getattr(self, name) is None or (isinstance(getattr(self, name), int)
-                                               and 1 <= getattr(self, name) <= 8),
-               name, "None or an integer in [1, 8]")
+            *[(_is_grid(getattr(self, name)), name, "None or an integer in [1, 8]")
               for name in ("regression_pool", "classification_pool")],
             (self.phases is None or (len(self.phases) > 0 and set(self.phases) <= set(PHASE_CHOICES)),
              "phases", f"None or a non-empty subset of {PHASE_CHOICES}"),
