@@ -46,6 +46,22 @@ def test_suggestions_page_writes_rows_and_agreement(tmp_path, tree_model):
     assert html.count("<img") == 2 and "rows/trees_000.png" in html
 
 
+def test_random_baseline_does_not_depend_on_sketch_order(tmp_path, tree_model):
+    from PIL import Image
+
+    items = [("trees", p.stem, np.asarray(Image.open(p).convert("L")))
+             for p in example_sketches()["trees"][:2]]
+
+    def random_scores(order, out):
+        suggestions_page(order, out, title="t", models={"trees": tree_model}, random_pool=6)
+        rows = json.loads((out / "agreement.json").read_text())["sketches"]
+        return {r["group"]: r["random_best_of_k"] for r in rows}
+
+    forward = random_scores(items, tmp_path / "a")
+    backward = random_scores(items[::-1], tmp_path / "b")
+    assert forward == backward
+
+
 def test_human_gallery_on_tu_berlin_trees(tmp_path, tree_model, shared_data):
     summary = human_gallery(tmp_path, per_category=1, rulesets=["trees"],
                             models={"trees": tree_model}, data_root=shared_data)
