@@ -44,8 +44,8 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
     "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 20000 "
-                   "--variants 1 --human-shapes 150   (run as --shapes 5000, 7.3 min, then resumed "
-                   "with --shapes 20000, 23.5 min; one worker each)"],
+                   "--variants 1 --human-shapes 150 --workers 2   (rule set version 3, 23.5 min "
+                   "with two workers)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 12000 --variants 1 "
                 "--human-shapes 150 --front-view-only --image-size 128   (run as --shapes 9000 "
                 "--minutes 16, stopped after 6967 shapes, then resumed with --shapes 12000 "
@@ -189,11 +189,13 @@ def cmd_ship(args) -> None:
                              ["regression"] if "kept_phases_seconds" in before else None)
         if earlier == phases:  # replaces the previous retrain: what it kept stays kept
             metrics["kept_phases_seconds"] = before.get("kept_phases_seconds")
+            metrics["kept_phases_ruleset_version"] = before.get("kept_phases_ruleset_version")
             # (cards before it was recorded: the retrain used its kept phase's data)
             metrics["kept_phases_train_rows"] = (before.get("kept_phases_train_rows")
                                                  or before.get("train_rows"))
         else:  # everything the previous network took is kept
             metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
+            metrics["kept_phases_ruleset_version"] = before.get("ruleset_version")
             metrics["kept_phases_train_rows"] = before.get("train_rows")
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
@@ -205,6 +207,7 @@ def cmd_ship(args) -> None:
         if (data / "manifest.json").is_file():
             ev[part] = _evaluate_checkpoint(dst / "model.pt", data, args.ruleset)
     ds = SketchDataset(data_dir(w, "train", args.size))
+    metrics["ruleset_version"] = ds.manifest.get("ruleset_version")
     card = _model_card(args.ruleset, args.arch, ck, metrics, ev, ds,
                        (dst / "model.pt").stat().st_size, args)
     (dst / "MODEL_CARD.md").write_text(card)
@@ -213,6 +216,8 @@ def cmd_ship(args) -> None:
                                                   "seconds_total": _total_seconds(metrics),
                                                   "kept_phases_seconds": metrics.get("kept_phases_seconds"),
                                                   "kept_phases_train_rows": metrics.get("kept_phases_train_rows"),
+                                                  "kept_phases_ruleset_version": metrics.get("kept_phases_ruleset_version"),
+                                                  "ruleset_version": metrics.get("ruleset_version"),
                                                   "retrained_phases": metrics.get("retrained_phases"),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
@@ -269,9 +274,14 @@ def _training_time(cfg: dict, metrics: dict) -> str:
                  "of the dataset (so the kept branch's validation figures below include shapes it "
                  "was trained on; test sets (a) and (b) hold no training shape)"
                  if rows and rows != metrics.get("train_rows") else "")
+    kept_version = metrics.get("kept_phases_ruleset_version")
+    version_text = (f"; the kept phase learned from drawings of rule-set version {kept_version}, "
+                    f"this run from version {metrics['ruleset_version']} (the same shape seeds, so "
+                    "the same held-out shapes)"
+                    if kept_version and kept_version != metrics.get("ruleset_version") else "")
     return (f"{this} for the retrained phase(s) ({phases}); the run started from the previous "
             f"shipped network ({kept_text}, per its model card) and kept its other phase"
-            f"{rows_text}.")
+            f"{rows_text}{version_text}.")
 
 
 def _grid_note(spec: dict) -> str:

@@ -1,0 +1,38 @@
+"""The model card's training sentence (benchmarks/sketch2pm.py) names what a retrain kept."""
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "sketch2pm.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_sketch2pm", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+CFG = {"num_threads": 1, "init_checkpoint": "prev.pt", "phases": ["regression"]}
+
+
+def test_card_names_the_kept_phase_rule_set_version_when_it_differs(bench):
+    text = bench._training_time(CFG, {"seconds": 600, "kept_phases_seconds": 1200,
+                                      "kept_phases_ruleset_version": "2", "ruleset_version": "3"})
+    assert "rule-set version 2" in text and "version 3" in text
+    assert "10.0 min" in text and "20.0 min of training in all" in text
+
+
+def test_card_is_silent_on_versions_when_they_agree_or_are_unknown(bench):
+    for kept in ("3", None):
+        text = bench._training_time(CFG, {"seconds": 600, "kept_phases_seconds": 1200,
+                                          "kept_phases_ruleset_version": kept,
+                                          "ruleset_version": "3"})
+        assert "rule-set version" not in text
+
+
+def test_card_of_a_fresh_run_has_no_kept_phase(bench):
+    text = bench._training_time({"num_threads": 1}, {"seconds": 90})
+    assert text.endswith(".") and "kept" not in text
