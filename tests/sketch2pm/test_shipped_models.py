@@ -35,6 +35,10 @@ def test_shipped_model_suggests_for_bundled_examples(ruleset):
     # a rule set whose parameters change (a new version) needs its model retrained
     assert str(s.predictor.meta["ruleset_version"]) == str(s.ruleset.version)
     paths = example_sketches()[ruleset]
+    for p in paths:  # the bundled examples are drawings of the current rule set's shapes
+        drawn_from = json.loads(p.with_suffix(".json").read_text())
+        assert str(drawn_from["ruleset_version"]) == str(s.ruleset.version), p.name
+        assert s.ruleset.space.validate(drawn_from["params"]) == drawn_from["params"]
     images = [np.asarray(Image.open(p)) for p in paths]
     batch = s.suggest_many(images, k=3)
     for img, out in zip(images, batch):

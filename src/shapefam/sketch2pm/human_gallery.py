@@ -273,9 +273,10 @@ def run_sketch_demo(out_dir: str | os.PathLike, *, k: int = 3, models: dict | No
 
 
 def make_example_sketches(out_dir: str | os.PathLike = EXAMPLES_DIR, per_ruleset: int = 3,
-                          size: int = 256) -> list[Path]:
+                          size: int = 256, rulesets=None) -> list[Path]:
     """Draw the bundled example sketches: shapes of seeds never used for training, drawn with
-    the hand-drawn stroke style (``<ruleset>_<n>.png``, ``size`` pixels)."""
+    the hand-drawn stroke style (``<ruleset>_<n>.png``, ``size`` pixels, beside a JSON of the
+    rule set version and parameters they were drawn from). ``rulesets`` limits which."""
     from shapefam.procedural import get_ruleset
     from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
     from shapefam.sketch2pm.suggest import FrontView
@@ -283,7 +284,7 @@ def make_example_sketches(out_dir: str | os.PathLike = EXAMPLES_DIR, per_ruleset
 
     out = Path(out_dir)
     paths = []
-    for r in CATEGORIES:
+    for r in CATEGORIES if rulesets is None else rulesets:
         rs = get_ruleset(r)
         gen = SketchGenerator(FrontView(rs), SketchConfig(image_size=size, render_size=max(size, 256),
                                                           line_width=2.0, variants_per_shape=1,
@@ -299,5 +300,6 @@ def make_example_sketches(out_dir: str | os.PathLike = EXAMPLES_DIR, per_ruleset
             n += 1
             paths.append(save_png(out / f"{r}_{n}.png", sketches[0].image))
             meta = out / f"{r}_{n}.json"
-            meta.write_text(json.dumps({"ruleset": r, "seed": seed, "params": params}, indent=1))
+            meta.write_text(json.dumps({"ruleset": r, "ruleset_version": rs.version, "seed": seed,
+                                        "params": params}, indent=1))
     return paths
