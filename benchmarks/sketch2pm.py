@@ -44,8 +44,8 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
     "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 20000 "
-                   "--variants 1 --human-shapes 150 --workers 2   (rule set version 3, 23.5 min "
-                   "with two workers)"],
+                   "--variants 1 --human-shapes 150   (run as --shapes 5000, 7.3 min, then resumed "
+                   "with --shapes 20000, 23.5 min; one worker each)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 12000 --variants 1 "
                 "--human-shapes 150 --front-view-only --image-size 128   (run as --shapes 9000 "
                 "--minutes 16, stopped after 6967 shapes, then resumed with --shapes 12000 "
