@@ -274,11 +274,10 @@ def _training_time(cfg: dict, metrics: dict) -> str:
                  "of the dataset (so the kept branch's validation figures below include shapes it "
                  "was trained on; test sets (a) and (b) hold no training shape)"
                  if rows and rows != metrics.get("train_rows") else "")
-    kept_version = metrics.get("kept_phases_ruleset_version")
+    kept_version, version = metrics.get("kept_phases_ruleset_version"), metrics.get("ruleset_version")
     version_text = (f"; the kept phase learned from drawings of rule-set version {kept_version}, "
-                    f"this run from version {metrics['ruleset_version']} (the same shape seeds, so "
-                    "the same held-out shapes)"
-                    if kept_version and kept_version != metrics.get("ruleset_version") else "")
+                    f"this run from version {version} (the same shape seeds, so the same "
+                    "held-out shapes)" if kept_version and version and kept_version != version else "")
     return (f"{this} for the retrained phase(s) ({phases}); the run started from the previous "
             f"shipped network ({kept_text}, per its model card) and kept its other phase"
             f"{rows_text}{version_text}.")

@@ -26,10 +26,10 @@ def test_card_names_the_kept_phase_rule_set_version_when_it_differs(bench):
 
 
 def test_card_is_silent_on_versions_when_they_agree_or_are_unknown(bench):
-    for kept in ("3", None):
+    for kept, now in (("3", "3"), (None, "3"), ("2", None)):
         text = bench._training_time(CFG, {"seconds": 600, "kept_phases_seconds": 1200,
                                           "kept_phases_ruleset_version": kept,
-                                          "ruleset_version": "3"})
+                                          "ruleset_version": now})
         assert "rule-set version" not in text
 
 
