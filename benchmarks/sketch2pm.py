@@ -207,7 +207,7 @@ def cmd_ship(args) -> None:
         if (data / "manifest.json").is_file():
             ev[part] = _evaluate_checkpoint(dst / "model.pt", data, args.ruleset)
     ds = SketchDataset(data_dir(w, "train", args.size))
-    metrics["ruleset_version"] = ds.manifest.get("ruleset_version")
+    metrics["ruleset_version"] = ck.get("ruleset_version")  # what the network itself records
     card = _model_card(args.ruleset, args.arch, ck, metrics, ev, ds,
                        (dst / "model.pt").stat().st_size, args)
     (dst / "MODEL_CARD.md").write_text(card)
