@@ -18,6 +18,14 @@ def register(subparsers) -> None:
     p.add_argument("--formats", default="obj,glb,stl",
                    help="comma-separated mesh formats (obj, glb, stl, ply, off; default obj,glb,stl)")
     p.add_argument("--seed", type=int, default=0, help="seed of the built shapes")
+    p.add_argument("--fit", type=int, default=0, metavar="N",
+                   help="re-rank the suggestions by how well their drawings match the sketch, "
+                        "fitting each one's continuous parameters with up to N drawings "
+                        "(1: compare the network's drawings only, well under a second; "
+                        "80: a full fit, ~8 s per suggestion for a 3D rule set; default 0: off)")
+    p.add_argument("--fit-below", type=float, default=1.0, metavar="P",
+                   help="with --fit: only when the first suggestion's probability is below P "
+                        "(default 1: always)")
     p.set_defaults(func=run)
 
 
@@ -27,14 +35,24 @@ def run(args) -> int:
 
     if args.k < 1:
         raise InputError(f"must be at least 1, got {args.k}", field="-k")
+    if args.fit < 0:
+        raise InputError(f"must be >= 0, got {args.fit}", field="--fit")
+    if not 0.0 <= args.fit_below <= 1.0:
+        raise InputError(f"must be in [0, 1], got {args.fit_below}", field="--fit-below")
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not Path(args.sketch).is_file():
         raise InputError("sketch file not found", path=args.sketch)
     suggester = Suggester.load(args.ruleset, args.model)
+    fit = None
+    if args.fit:
+        from shapefam.sketch2pm.fit import FitConfig
+
+        fit = FitConfig(max_evaluations=args.fit)
     entries = suggest_to_folder(suggester, args.sketch, args.out, k=args.k, formats=formats,
-                                seed=args.seed)
+                                seed=args.seed, fit=fit, fit_below=args.fit_below)
     for e in entries:
         disc = ", ".join(f"{k}={v}" for k, v in e["discrete"].items())
-        print(f"{e['rank']}. p={e['probability']:.3f}  {disc}  -> {Path(args.out) / e['files']['preview']}")
+        dist = f"  drawing distance {e['drawing_distance']:.4f}" if "drawing_distance" in e else ""
+        print(f"{e['rank']}. p={e['probability']:.3f}  {disc}{dist}  -> {Path(args.out) / e['files']['preview']}")
     print(f"wrote {Path(args.out) / 'summary.json'}")
     return 0

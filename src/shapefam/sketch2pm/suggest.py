@@ -104,7 +104,10 @@ class Suggestion:
     params : dict
         The full validated parameter set (physical units) for ``RuleSet.build``.
     continuous_normalized : (C,) float64
-        The regressed continuous parameters in [0, 1].
+        The regressed (or fitted) continuous parameters in [0, 1].
+    drawing_distance : float or None
+        After :meth:`Suggester.fit`: chamfer distance between the sketch and the suggestion's
+        drawing (fraction of the image side; :mod:`shapefam.sketch2pm.fit`). None otherwise.
     """
 
     rank: int
@@ -112,12 +115,16 @@ class Suggestion:
     discrete: dict
     params: dict
     continuous_normalized: np.ndarray
+    drawing_distance: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-able summary."""
-        return {"rank": self.rank, "probability": self.probability, "discrete": dict(self.discrete),
-                "params": dict(self.params),
-                "continuous_normalized": [float(v) for v in self.continuous_normalized]}
+        out = {"rank": self.rank, "probability": self.probability, "discrete": dict(self.discrete),
+               "params": dict(self.params),
+               "continuous_normalized": [float(v) for v in self.continuous_normalized]}
+        if self.drawing_distance is not None:
+            out["drawing_distance"] = float(self.drawing_distance)
+        return out
 
 
 COMPACT_KIND = "sketch2pm-int8"
@@ -342,6 +349,42 @@ class Suggester:
             out.append(Suggestion(rank, float(prob), discrete, params, cont.copy()))
         return out
 
+    # -- fitting to the sketch ----------------------------------------------------------------
+
+    def fit(self, image, suggestions: Sequence[Suggestion], config=None, *, below: float = 1.0,
+            seed: int = 0) -> list[Suggestion]:
+        """Re-rank suggestions by how closely their drawings match the sketch, fitting their
+        continuous parameters first (:mod:`shapefam.sketch2pm.fit`; seconds, not milliseconds).
+
+        Parameters
+        ----------
+        image : image
+            The sketch (as for :meth:`suggest`).
+        suggestions : list of Suggestion
+            E.g. :meth:`suggest`'s output.
+        config : FitConfig, optional
+            Search settings; ``FitConfig(max_evaluations=1)`` only compares the drawings of the
+            network's parameters (a fraction of a second).
+        below : float
+            Fit only when the first suggestion's probability is below this (the network is
+            unsure); otherwise the suggestions come back unchanged. 1.0 (default): always.
+        seed : int
+            Build seed of the drawings.
+
+        Returns
+        -------
+        list of Suggestion
+            Nearest drawing first, ranks renumbered, each with its ``drawing_distance``.
+        """
+        from shapefam.sketch2pm.fit import FitConfig, SketchFitter, sketch_views
+
+        suggestions = list(suggestions)
+        if not suggestions or suggestions[0].probability >= below:
+            return suggestions
+        fitter = SketchFitter(self.ruleset, self.predictor.spec.image_size,
+                              config or FitConfig(), views=sketch_views(self.ruleset))
+        return [s for s, _ in fitter.rerank(image, suggestions, seed=seed)]
+
     # -- building ----------------------------------------------------------------------------
 
     def build(self, suggestion_or_params, seed: int = 0):
@@ -446,12 +489,16 @@ def preview_image(ruleset, shape, size: int = 256) -> np.ndarray:
 
 def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k: int = 3,
                       formats: Sequence[str] = ("obj", "glb", "stl"), *, seed: int = 0,
-                      preview_size: int = 256) -> list[dict]:
+                      preview_size: int = 256, fit=None, fit_below: float = 1.0) -> list[dict]:
     """Write the top-``k`` suggestions of a sketch to a folder.
 
     Files: ``sketch.png`` (the network input), per rank ``r``: ``suggestion_<r>.<fmt>`` meshes,
     ``suggestion_<r>.png`` (preview), and ``summary.json`` (rule set, model, and per suggestion
     rank, probability, discrete values, parameters and file names).
+
+    ``fit`` (a :class:`~shapefam.sketch2pm.fit.FitConfig`) re-ranks the suggestions by
+    :meth:`Suggester.fit` when the first one's probability is below ``fit_below``; the summary
+    then holds each one's ``drawing_distance`` and ``"fit"`` the settings.
 
     Returns
     -------
@@ -472,6 +519,8 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
         pred = suggester.predictor.predict(image)
     prepared = pred.image
     suggestions = suggester._suggestions(pred.continuous, pred.discrete_probs, k)
+    if fit is not None:
+        suggestions = suggester.fit(prepared, suggestions, fit, below=fit_below, seed=seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_png(out / "sketch.png", prepared)
@@ -487,6 +536,10 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
     summary = {"ruleset": suggester.ruleset.name, "ruleset_version": suggester.ruleset.version,
                "model": str(suggester.model_path or ""), "k": int(k),
                "sketch": "sketch.png", "suggestions": entries}
+    if fit is not None:
+        summary["fit"] = {"steps": list(fit.steps), "max_evaluations": int(fit.max_evaluations),
+                          "below": float(fit_below),
+                          "applied": any(s.drawing_distance is not None for s in suggestions)}
     tmp = out / ".summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     os.replace(tmp, out / "summary.json")

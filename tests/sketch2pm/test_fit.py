@@ -1,0 +1,115 @@
+"""Fitting suggestions to the sketch (analysis by synthesis): the drawings, the search, re-ranking."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from shapefam.errors import InputError
+from shapefam.procedural import get_ruleset
+from shapefam.sketch2pm.fit import FitConfig, SketchDrawer, SketchFitter, sketch_views
+from shapefam.sketch2pm.suggest import Suggester, Suggestion, line_drawing
+
+
+@pytest.fixture(scope="module")
+def containers():
+    return get_ruleset("containers")
+
+
+def vase_params(rs, **overrides):
+    p = rs.sample(np.random.default_rng(7), {"type": "vase-solid-pedestal"})
+    # no handles: a rotationally symmetric shape (one view), fast to draw
+    p.update(handle_count=0.0, **overrides)
+    return rs.space.validate(p)
+
+
+def test_drawer_draws_like_the_training_pipeline(containers):
+    p = vase_params(containers)
+    # at 96 px both draw at 192 px before normalizing (the datasets draw at twice the size)
+    ours = SketchDrawer(containers, 96).draw(p)
+    assert len(ours) == 1  # rotationally symmetric: one canonical view
+    assert np.array_equal(ours[0], line_drawing(containers, p, size=96))
+
+
+def test_fit_lowers_the_distance_and_moves_only_free_parameters(containers):
+    space = containers.space
+    truth = vase_params(containers)
+    sketch = SketchDrawer(containers, 64).draw(truth)[0]
+    start = space.normalize(truth)
+    i = [p.name for p in space.continuous].index("belly_radius")
+    start[i] = min(1.0, start[i] + 0.3)
+    fitter = SketchFitter(containers, 64, FitConfig(steps=(0.1, 0.05), max_evaluations=30))
+    r = fitter.fit(sketch, {"type": truth["type"]}, start)
+    assert r.evaluations <= 30
+    assert r.distance <= r.start_distance and r.start_distance > 0
+    assert all(b <= a for a, b in zip(r.history, r.history[1:]))
+    frozen = ~(space.mask(truth) & space.visible())
+    assert np.array_equal(r.normalized[frozen], np.clip(start, 0, 1)[frozen])
+    assert abs(r.normalized[i] - space.normalize(truth)[i]) < 0.3  # moved toward the truth
+    assert space.validate(r.params) == r.params and r.params["type"] == truth["type"]
+
+
+def test_rerank_puts_the_drawn_combination_first(containers):
+    space = containers.space
+    truth = vase_params(containers)
+    sketch = SketchDrawer(containers, 64).draw(truth)[0]
+    x = space.normalize(truth)
+    wrong = {"type": "bowl-panels-koch"}
+    suggestions = [Suggestion(1, 0.7, wrong, space.validate(space.denormalize(x, wrong)), x.copy()),
+                   Suggestion(2, 0.3, {"type": truth["type"]}, truth, x.copy())]
+    fitter = SketchFitter(containers, 64, FitConfig(max_evaluations=1))
+    ranked = fitter.rerank(sketch, suggestions)
+    assert [s.discrete["type"] for s, _ in ranked] == [truth["type"], "bowl-panels-koch"]
+    assert [s.rank for s, _ in ranked] == [1, 2]
+    assert ranked[0][0].drawing_distance == 0.0 < ranked[1][0].drawing_distance
+    assert ranked[0][0].probability == 0.3  # the network's probability is kept
+    assert "drawing_distance" in json.loads(json.dumps(ranked[0][0].to_dict()))
+
+
+def test_suggester_fits_only_below_the_threshold(tmp_path, containers):
+    from test_suggest import random_checkpoint
+
+    s = Suggester.load("containers", random_checkpoint("containers", tmp_path / "m.pt"))
+    p = vase_params(containers)
+    sketch = line_drawing(containers, p, size=96)
+    sug = s.suggest(sketch, k=2)
+    assert s.fit(sketch, sug, FitConfig(max_evaluations=1), below=0.0) == sug  # never below 0
+    fitted = s.fit(sketch, sug, FitConfig(max_evaluations=1))
+    assert sorted(f.discrete["type"] for f in fitted) == sorted(x.discrete["type"] for x in sug)
+    assert fitted[0].drawing_distance <= fitted[1].drawing_distance
+
+
+def test_views_and_bad_input(containers):
+    assert sketch_views(get_ruleset("jewelry")) == [0] and sketch_views(containers) is None
+    fitter = SketchFitter(containers, 64, FitConfig(max_evaluations=1))
+    p = vase_params(containers)
+    x = containers.space.normalize(p)
+    with pytest.raises(InputError, match="no strokes|blank|empty"):
+        fitter.fit(np.full((64, 64), 255, np.uint8), {"type": p["type"]}, x)
+    with pytest.raises(InputError, match="start"):
+        fitter.fit(SketchDrawer(containers, 64).draw(p)[0], {"type": p["type"]}, x[:3])
+    with pytest.raises(InputError, match="steps"):
+        FitConfig(steps=(0.0,))
+    with pytest.raises(InputError, match="max_evaluations"):
+        FitConfig(max_evaluations=0)
+
+
+def test_cli_suggest_fit(tmp_path, containers, capsys):
+    from PIL import Image
+    from test_suggest import random_checkpoint
+
+    from shapefam.cli.main import main
+
+    model = random_checkpoint("containers", tmp_path / "m.pt")
+    Image.fromarray(SketchDrawer(containers, 96).draw(vase_params(containers))[0]).save(tmp_path / "v.png")
+    rc = main(["suggest", str(tmp_path / "v.png"), "--ruleset", "containers", "-k", "2", "--out",
+               str(tmp_path / "out"), "--model", str(model), "--formats", "obj", "--fit", "1"])
+    assert rc == 0 and "drawing distance" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["fit"]["applied"] and summary["fit"]["max_evaluations"] == 1
+    d = [e["drawing_distance"] for e in summary["suggestions"]]
+    assert d == sorted(d) and [e["rank"] for e in summary["suggestions"]] == [1, 2]
+    assert main(["suggest", str(tmp_path / "v.png"), "--ruleset", "containers", "--out",
+                 str(tmp_path / "o2"), "--model", str(model), "--fit", "-1"]) == 2
+    assert "--fit" in capsys.readouterr().err
