@@ -20,7 +20,7 @@ def containers():
 def vase_params(rs, **overrides):
     p = rs.sample(np.random.default_rng(7), {"type": "vase-solid-pedestal"})
     # no handles: a rotationally symmetric shape (one view), fast to draw
-    p.update(handle_count=0.0, **overrides)
+    p.update({"handle_count": 0.0, **overrides})
     return rs.space.validate(p)
 
 
@@ -113,3 +113,13 @@ def test_cli_suggest_fit(tmp_path, containers, capsys):
     assert main(["suggest", str(tmp_path / "v.png"), "--ruleset", "containers", "--out",
                  str(tmp_path / "o2"), "--model", str(model), "--fit", "-1"]) == 2
     assert "--fit" in capsys.readouterr().err
+
+
+def test_ray_caster_draws_the_same_lines(containers):
+    # the web app fits from pool threads, where only the ray-caster backend can render
+    p = vase_params(containers, handle_count=2.0)
+    egl = SketchDrawer(containers, 64).draw(p)
+    embree = SketchDrawer(containers, 64, backend="embree").draw(p)
+    assert len(egl) == len(embree) == 3
+    for a, b in zip(egl, embree):
+        assert (a == b).mean() > 0.995

@@ -105,6 +105,29 @@ def test_suggest_png_upload_matches_the_library(client, untrained_suggesters):
         assert g["discrete"] == d.discrete and g["params"] == pytest.approx(d.params)
 
 
+def test_suggest_with_fit_reranks_like_the_library(client, untrained_suggesters):
+    from shapefam.sketch2pm.fit import FitConfig
+
+    res = client.post("/api/suggest", json=_strokes_body(k=2, fit=1))
+    assert res.status_code == 200, res.text
+    got = res.json()["suggestions"]
+    sug = untrained_suggesters["containers"]
+    img = rasterize_strokes([np.asarray(s, float) for s in STROKES], CANVAS, 4.0)
+    direct = sug.fit(img, sug.suggest(img, k=2), FitConfig(max_evaluations=1))
+    assert [g["discrete"] for g in got] == [d.discrete for d in direct]
+    assert [g["drawing_distance"] for g in got] == pytest.approx([d.drawing_distance for d in direct])
+    assert got[0]["drawing_distance"] <= got[1]["drawing_distance"]
+    plain = client.post("/api/suggest", json=_strokes_body(k=2)).json()["suggestions"]
+    assert all(g["drawing_distance"] is None for g in plain)
+    # the same through an upload; too many drawings is a 400 naming the field
+    up = client.post("/api/suggest", data={"ruleset": "containers", "k": "2", "fit": "1"},
+                     files={"image": ("sketch.png", _png(img), "image/png")})
+    assert up.status_code == 200 and [g["discrete"] for g in up.json()["suggestions"]] == [d.discrete for d in direct]
+    _assert_error(client.post("/api/suggest", json=_strokes_body(fit=10_000)), 400, "fit")
+    _assert_error(client.post("/api/suggest", data={"ruleset": "containers", "fit": "x"},
+                              files={"image": ("sketch.png", _png(img), "image/png")}), 400, "fit")
+
+
 def test_suggestion_mesh_is_the_built_shape_and_cached(client, app):
     s = client.post("/api/suggest", json=_strokes_body(ruleset="jewelry", k=1)).json()["suggestions"][0]
     builds = app.state.ctx.meshes.builds

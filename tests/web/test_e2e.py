@@ -122,7 +122,10 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
     browser.execute_cdp_cmd("Browser.setDownloadBehavior", {"behavior": "allow", "downloadPath": str(downloads)})
     state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
 
-    with BackgroundServer(create_app(suggesters)) as srv:
+    from shapefam.web.settings import WebSettings
+
+    # a fit draws 3 x 30 shapes: on a busy CI machine that may take longer than the default limit
+    with BackgroundServer(create_app(suggesters, settings=WebSettings(request_timeout_s=180))) as srv:
         browser.get(srv.url + "/")
         _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
         assert browser.find_element(By.ID, "ruleset").get_attribute("value") == "containers"
@@ -159,6 +162,20 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
         assert _viewer_ink(viewer_png) > 0.03, "the main 3D viewer looks blank"
         for i, card in enumerate(browser.find_elements(By.CSS_SELECTOR, ".card .viewer")[:3]):
             assert _viewer_ink(card.screenshot_as_png) > 0.02, f"suggestion viewer {i + 1} looks blank"
+
+        # ---- "Fit to my drawing": the same three suggestions, fitted and ranked by drawing distance
+        before_fit = sorted(json.dumps(s["discrete"], sort_keys=True) for s in suggestions)
+        browser.find_element(By.ID, "fit").click()
+        _wait(lambda: "fitted" in browser.find_element(By.ID, "status").text, timeout=120,
+              what="the fitted suggestions")
+        fitted = state("window.shapefam.state.suggestions")
+        assert sorted(json.dumps(s["discrete"], sort_keys=True) for s in fitted) == before_fit
+        distances = [s["drawing_distance"] for s in fitted]
+        assert all(d is not None for d in distances) and distances == sorted(distances)
+        assert "fitted" in browser.find_element(By.ID, "cards-hint").text
+        _wait(lambda: len(browser.find_elements(By.CSS_SELECTOR, ".card .viewer.has-mesh")) == 3,
+              what="the fitted meshes")
+        browser.save_screenshot(str(artifacts / "web_e2e_fitted.png"))
 
         # ---- orbit the main viewer (drag) and zoom (wheel): the picture changes
         ActionChains(browser).move_to_element(main).click_and_hold().move_by_offset(80, 10).release().perform()

@@ -105,11 +105,16 @@ class SketchDrawer:
     ruleset : RuleSet
     size : int
         Side of the returned drawings (the :func:`preprocess_sketch` size).
+    backend : str, optional
+        Render backend of the visibility tests (:mod:`shapefam.render.backends`; default:
+        automatic, as the training sketches). ``"embree"`` works from any thread; the EGL
+        context belongs to the thread that made it.
     """
 
-    def __init__(self, ruleset, size: int):
+    def __init__(self, ruleset, size: int, *, backend: str | None = None):
         self.ruleset = ruleset
         self.size = int(size)
+        self.backend = backend
         self._image_size = min(2 * self.size, RENDER_SIZE)
 
     def num_views(self, params) -> int:
@@ -147,7 +152,7 @@ class SketchDrawer:
         all_views = self.ruleset.canonical_views(p)
         # a rotationally symmetric shape has one canonical view: it looks the same from all
         idx = range(len(all_views)) if views is None else [v if v < len(all_views) else 0 for v in views]
-        drawer = LineDrawer((verts, faces))
+        drawer = LineDrawer((verts, faces), backend=self.backend)
         try:
             return [drawer.draw(all_views[i].camera(verts, width=RENDER_SIZE), width=RENDER_SIZE,
                                 line_width=LINE_WIDTH, kinds=LINE_KINDS).image for i in idx]
@@ -201,14 +206,17 @@ class SketchFitter:
     config : FitConfig
     views : sequence of int, optional
         The canonical views a sketch may show (default: all of the rule set's).
+    backend : str, optional
+        Render backend of the drawings (see :class:`SketchDrawer`).
     """
 
-    def __init__(self, ruleset, size: int = 96, config: FitConfig = FitConfig(), *, views=None):
+    def __init__(self, ruleset, size: int = 96, config: FitConfig = FitConfig(), *, views=None,
+                 backend: str | None = None):
         self.ruleset = ruleset
         self.config = config
         self.views = None if views is None else [int(v) for v in views]
         self.size = int(config.size or size)
-        self.drawer = SketchDrawer(ruleset, self.size)
+        self.drawer = SketchDrawer(ruleset, self.size, backend=backend)
         space = ruleset.space
         self._visible = space.visible()
         # an integer parameter moves by whole counts: its smallest normalized step is one count

@@ -352,7 +352,7 @@ class Suggester:
     # -- fitting to the sketch ----------------------------------------------------------------
 
     def fit(self, image, suggestions: Sequence[Suggestion], config=None, *, below: float = 1.0,
-            seed: int = 0) -> list[Suggestion]:
+            seed: int = 0, backend: str | None = None) -> list[Suggestion]:
         """Re-rank suggestions by how closely their drawings match the sketch, fitting their
         continuous parameters first (:mod:`shapefam.sketch2pm.fit`; seconds, not milliseconds).
 
@@ -370,6 +370,9 @@ class Suggester:
             unsure); otherwise the suggestions come back unchanged. 1.0 (default): always.
         seed : int
             Build seed of the drawings.
+        backend : str, optional
+            Render backend of the drawings (:class:`~shapefam.sketch2pm.fit.SketchDrawer`;
+            ``"embree"`` from a thread other than the one that first rendered).
 
         Returns
         -------
@@ -382,7 +385,7 @@ class Suggester:
         if not suggestions or suggestions[0].probability >= below:
             return suggestions
         fitter = SketchFitter(self.ruleset, self.predictor.spec.image_size,
-                              config or FitConfig(), views=sketch_views(self.ruleset))
+                              config or FitConfig(), views=sketch_views(self.ruleset), backend=backend)
         return [s for s, _ in fitter.rerank(image, suggestions, seed=seed)]
 
     # -- building ----------------------------------------------------------------------------

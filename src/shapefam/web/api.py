@@ -16,6 +16,7 @@ from PIL import Image, UnidentifiedImageError
 from pydantic import ValidationError
 
 from shapefam.errors import InputError
+from shapefam.sketch2pm.suggest import rasterize_strokes
 from shapefam.web.context import WebContext
 from shapefam.web.errors import NotFound, validation_error
 from shapefam.web.meshes import FORMATS, MEDIA_TYPES
@@ -68,6 +69,8 @@ _SUGGEST_BODIES = {
                 "properties": {
                     "ruleset": {"type": "string"},
                     "k": {"type": "integer", "minimum": 1, "default": 3},
+                    "fit": {"type": "integer", "minimum": 0, "default": 0,
+                            "description": "fit the suggestions to the sketch (drawings each)"},
                     "image": {"type": "string", "format": "binary",
                               "description": "PNG, JPEG or WebP drawing, dark ink on light paper"}}}},
         },
@@ -91,11 +94,18 @@ def _check_strokes(req: StrokeSuggestRequest, ctx: WebContext) -> None:
                 raise InputError(f"point ({x:g}, {y:g}) lies outside the {w}x{h} canvas",
                                  field=f"strokes.{i}.{j}")
     _check_k(req.k, ctx)
+    _check_fit(req.fit, ctx)
 
 
 def _check_k(k: int, ctx: WebContext) -> None:
     if k > ctx.settings.max_k:
         raise InputError(f"k={k}; at most {ctx.settings.max_k}", field="k")
+
+
+def _check_fit(fit: int, ctx: WebContext) -> None:
+    if fit > ctx.settings.max_fit_evaluations:
+        raise InputError(f"fit={fit}; at most {ctx.settings.max_fit_evaluations} drawings per suggestion",
+                         field="fit")
 
 
 def _decode_image(data: bytes, ctx: WebContext) -> Image.Image:
@@ -129,9 +139,10 @@ async def _parse_suggest(request: Request, ctx: WebContext) -> tuple[str, str, d
         _check_strokes(req, ctx)
         return req.ruleset, "strokes", {"strokes": [np.asarray(st, dtype=np.float64) for st in req.strokes],
                                         "canvas_size": (int(req.canvas[0]), int(req.canvas[1])),
-                                        "stroke_width": float(req.stroke_width), "k": int(req.k)}
+                                        "stroke_width": float(req.stroke_width), "k": int(req.k),
+                                        "fit": int(req.fit)}
     if ctype == "multipart/form-data":
-        form = await request.form(max_files=1, max_fields=4, max_part_size=64 * 1024)
+        form = await request.form(max_files=1, max_fields=5, max_part_size=64 * 1024)
         try:
             ruleset = form.get("ruleset")
             if not isinstance(ruleset, str) or not ruleset:
@@ -141,13 +152,18 @@ async def _parse_suggest(request: Request, ctx: WebContext) -> tuple[str, str, d
                 raise InputError(f"expected a whole number >= 1, got {k_text!r}", field="k")
             k = int(k_text)
             _check_k(k, ctx)
+            fit_text = form.get("fit", "0")
+            if not isinstance(fit_text, str) or not re.fullmatch(r"\s*\d{1,4}\s*", fit_text):
+                raise InputError(f"expected a whole number >= 0, got {fit_text!r}", field="fit")
+            fit = int(fit_text)
+            _check_fit(fit, ctx)
             upload = form.get("image")
             if upload is None or isinstance(upload, str):
                 raise InputError("missing file field (a PNG, JPEG or WebP drawing)", field="image")
             data = await upload.read()
         finally:
             await form.close()
-        return ruleset, "image", {"data": data, "k": k}
+        return ruleset, "image", {"data": data, "k": k, "fit": fit}
     raise InputError(f"content type {ctype or 'none'}: send application/json strokes or a "
                      "multipart/form-data image upload", field="content-type")
 
@@ -160,7 +176,8 @@ def _suggestion_json(ctx: WebContext, ruleset: str, s) -> dict:
             "discrete": {k: str(v) for k, v in s.discrete.items()}, "params": params,
             "continuous_normalized": [float(v) for v in np.asarray(s.continuous_normalized).ravel()],
             "applicable": list(space.applicable(params)), "mesh_id": key,
-            "mesh_url": f"/api/meshes/{key}.glb"}
+            "mesh_url": f"/api/meshes/{key}.glb",
+            "drawing_distance": getattr(s, "drawing_distance", None)}
 
 
 @router.post("/suggest", response_model=SuggestResponse, responses=_ERRORS, openapi_extra=_SUGGEST_BODIES,
@@ -173,9 +190,20 @@ async def suggest(request: Request):
 
     def work():  # in the pool: loading a model on first use and decoding an image block too
         sug = ctx.suggester(ruleset)
-        if kind == "strokes":
+        if kind == "strokes" and not kw["fit"]:
             return sug.suggest_strokes(kw["strokes"], kw["canvas_size"], stroke_width=kw["stroke_width"], k=kw["k"])
-        return sug.suggest(_decode_image(kw["data"], ctx), k=kw["k"])
+        if kind == "strokes":  # the fit compares drawings: it needs the sketch as an image
+            image = rasterize_strokes(kw["strokes"], kw["canvas_size"], kw["stroke_width"])
+        else:
+            image = _decode_image(kw["data"], ctx)
+        result = sug.suggest(image, k=kw["k"])
+        if kw["fit"]:
+            from shapefam.sketch2pm.fit import FitConfig
+
+            # pool threads cannot use the EGL context (it is the first renderer's thread's);
+            # the ray caster draws the same lines from any thread
+            result = sug.fit(image, result, FitConfig(max_evaluations=kw["fit"]), backend="embree")
+        return result
 
     result = await ctx.run(work)
     out = [_suggestion_json(ctx, ruleset, s) for s in result]

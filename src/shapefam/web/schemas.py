@@ -36,6 +36,8 @@ class StrokeSuggestRequest(_Strict):
         description="[width, height] of the drawing canvas in pixels")
     stroke_width: FiniteFloat = Field(3.0, gt=0, le=64, description="pen width in canvas pixels")
     k: int = Field(3, ge=1, description="how many suggestions")
+    fit: int = Field(0, ge=0, description="fit the suggestions to the sketch with up to this many "
+                     "drawings each and re-rank them by drawing distance (0: off; slow: seconds)")
 
 
 class SuggestionOut(BaseModel):
@@ -47,6 +49,8 @@ class SuggestionOut(BaseModel):
     applicable: list[str] = Field(description="continuous parameters that apply to this choice")
     mesh_id: str
     mesh_url: str = Field(description="GET this URL for the suggestion's GLB")
+    drawing_distance: float | None = Field(None, description="with fit: chamfer distance of the "
+                                           "suggestion's drawing to the sketch (fraction of the side)")
 
 
 class SuggestResponse(BaseModel):

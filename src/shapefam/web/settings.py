@@ -30,6 +30,9 @@ class WebSettings:
         Parameter sets remembered behind suggestion mesh URLs (LRU); an evicted URL answers 404.
     workers : int
         Threads that run suggestions and mesh builds (requests beyond them queue).
+    max_fit_evaluations : int
+        Most drawings per suggestion a request may ask for when it fits the suggestions to the
+        sketch (``fit``; each drawing of a 3D shape costs ~0.1 s, and k suggestions are fitted).
     """
 
     max_upload_bytes: int = 2 * 1024 * 1024
@@ -42,10 +45,12 @@ class WebSettings:
     mesh_cache_size: int = 48
     known_params_size: int = 4096
     workers: int = 4
+    max_fit_evaluations: int = 30
 
     def __post_init__(self):
         for name in ("max_upload_bytes", "max_image_side", "max_strokes", "max_points",
-                     "max_canvas_side", "max_k", "mesh_cache_size", "known_params_size", "workers"):
+                     "max_canvas_side", "max_k", "mesh_cache_size", "known_params_size", "workers",
+                     "max_fit_evaluations"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"must be >= 1, got {getattr(self, name)!r}", field=name)
         if not self.request_timeout_s > 0:

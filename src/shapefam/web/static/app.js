@@ -4,6 +4,9 @@ import { Viewer } from './viewer.js';
 
 const K = 3;                 // suggestions shown
 const SUGGEST_DEBOUNCE = 250; // ms after the last change of the drawing
+const FIT_DRAWINGS = 30;      // drawings per suggestion for "Fit to my drawing" (the server's limit)
+const NETWORK_HINT = "ranked by the network's probability · click one to refine it";
+const FIT_HINT = 'fitted to your drawing · ranked by how closely each one matches it';
 const BUILD_DEBOUNCE = 180;   // ms after the last slider move
 
 const $ = (sel) => document.querySelector(sel);
@@ -107,13 +110,14 @@ async function selectRuleset(name) {
 // ------------------------------------------------------------------ suggestions
 const scheduleSuggest = debounce(() => suggestNow(), SUGGEST_DEBOUNCE);
 
-async function suggestRequest() {
+async function suggestRequest(fit = 0) {
   const strokes = sketch.allStrokes();
   const widths = new Set(strokes.map((s) => s.width));
   if (sketch.background || widths.size > 1) {   // one image carries mixed widths and uploads
     const form = new FormData();
     form.append('ruleset', state.ruleset);
     form.append('k', String(K));
+    if (fit) form.append('fit', String(fit));
     form.append('image', await sketch.toPNG(), 'sketch.png');
     return { method: 'POST', body: form };
   }
@@ -121,6 +125,7 @@ async function suggestRequest() {
     ruleset: state.ruleset, k: K, canvas: sketch.size,
     stroke_width: strokes[0].width, strokes: strokes.map((s) => s.points),
   };
+  if (fit) body.fit = fit;
   return { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) };
 }
 
@@ -142,6 +147,7 @@ async function suggestNow() {
     const res = await api('/api/suggest', await suggestRequest());
     if (seq === state.seq && ruleset === state.ruleset) {
       state.suggestCount++;
+      $('#cards-hint').textContent = NETWORK_HINT;
       applySuggestions(res.suggestions);
       const note = state.detail.untrained ? ' · untrained model' : '';
       setStatus(`${res.suggestions.length} suggestions · ${Math.round(res.elapsed_ms)} ms${note}`, 'ok');
@@ -150,6 +156,31 @@ async function suggestNow() {
     setStatus(err.message, 'error');
   } finally {
     state.inFlight = false;
+    if (state.pending) { state.pending = false; suggestNow(); }
+  }
+}
+
+// "Fit to my drawing": the same suggestions, each fitted to the sketch and re-ranked (slow)
+async function fitNow() {
+  if (!state.detail || !state.detail.has_model || sketch.isEmpty || state.inFlight) return;
+  scheduleSuggest.cancel();
+  state.inFlight = true;
+  const seq = ++state.seq;
+  const ruleset = state.ruleset;
+  $('#fit').disabled = true;
+  setStatus('Fitting the suggestions to your drawing… (several seconds)', 'busy');
+  try {
+    const res = await api('/api/suggest', await suggestRequest(FIT_DRAWINGS));
+    if (seq === state.seq && ruleset === state.ruleset) {
+      $('#cards-hint').textContent = FIT_HINT;
+      applySuggestions(res.suggestions);
+      setStatus(`${res.suggestions.length} suggestions fitted to your drawing · ${(res.elapsed_ms / 1000).toFixed(1)} s`, 'ok');
+    }
+  } catch (err) {
+    setStatus(err.message, 'error');
+  } finally {
+    state.inFlight = false;
+    $('#fit').disabled = !state.suggestions.length;
     if (state.pending) { state.pending = false; suggestNow(); }
   }
 }
@@ -187,6 +218,7 @@ function renderCards() {
     ? 'This shape family has no sketch model yet.'
     : 'Suggestions appear here as you draw.';
   empty.style.display = list.length ? 'none' : '';
+  $('#fit').disabled = !list.length;
   cardViewers.forEach((v, i) => {
     const s = list[i];
     if (!v.card.parentNode) wrap.insertBefore(v.card, empty);
@@ -347,6 +379,7 @@ sketch.addEventListener('change', () => {
   if ($('#live').checked || sketch.isEmpty) scheduleSuggest();
 });
 $('#live').addEventListener('change', () => { if ($('#live').checked) scheduleSuggest(); });
+$('#fit').addEventListener('click', () => fitNow());
 $('#undo').addEventListener('click', () => sketch.undo());
 $('#redo').addEventListener('click', () => sketch.redo());
 $('#clear').addEventListener('click', () => sketch.clear());
