@@ -43,7 +43,8 @@ def _record(sug, fit_cfg, below, image, row) -> dict:
     mask = np.asarray(row["mask"], bool)
     vis = space.visible()
     out = {"truth": truth, "p1": float(net[0].probability), "fitted": fitted[0].drawing_distance is not None,
-           "seconds": seconds}
+           "seconds": seconds,
+           "fit_ranking": [{"combo": _combo(space, f), "distance": f.drawing_distance} for f in fitted]}
     for name, ranked in (("net", net), ("fit", fitted)):
         combos = [_combo(space, s) for s in ranked]
         diff = np.abs(np.asarray(ranked[0].continuous_normalized) - np.asarray(row["continuous"]))
@@ -57,23 +58,23 @@ def _read_records(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def run_set(sug, ds, path: Path, fit_cfg, below: float, limit: int | None) -> list[dict]:
+def run_set(sug, ds, path: Path, fit_cfg, below: float, limit: int | None, start: int = 0) -> list[dict]:
     """Per-sketch records of one test set (resumes from ``path``). A sketch already scored at
     another threshold with the same fit settings is reused when it falls on the same side of
     this threshold (the fit is deterministic)."""
     done = _read_records(path) if path.is_file() else []
     donors = {}
-    stem = path.name.split("_below")[0]
-    evals = path.name.split("_evals")[1]
-    for other in sorted(path.parent.glob(f"{stem}_below*_evals{evals}")):
+    stem = path.name.split("_below")[0]      # set and first index
+    evals = path.name.split("_evals")[1]     # evaluations and margin
+    for other in sorted(path.parent.glob(f"{stem}_below*_evals{evals}")):  # same fit settings
         if other != path:
             for r in _read_records(other):
                 if (r["p1"] < below) == r["fitted"]:
                     donors[r["index"]] = r
-    n = len(ds) if limit is None else min(limit, len(ds))
+    n = len(ds) if limit is None else min(start + limit, len(ds))
     t0 = time.perf_counter()
     with open(path, "a") as fh:
-        for i in range(len(done), n):
+        for i in range(start + len(done), n):
             row = ds[i]
             rec = donors.get(i) or {"index": i, **_record(sug, fit_cfg, below, row["image"], row)}
             fh.write(json.dumps(rec) + "\n")
@@ -81,9 +82,9 @@ def run_set(sug, ds, path: Path, fit_cfg, below: float, limit: int | None) -> li
             done.append(rec)
             if (i + 1) % 25 == 0 or i + 1 == n:
                 fitted = sum(r["fitted"] for r in done)
-                print(f"  {path.name}: {i + 1}/{n} sketches, {fitted} fitted, "
+                print(f"  {path.name}: {i + 1 - start}/{n - start} sketches, {fitted} fitted, "
                       f"{time.perf_counter() - t0:.0f} s", flush=True)
-    return done[:n]
+    return done[:n - start]
 
 
 def summarize(records: list[dict]) -> dict:
@@ -124,8 +125,9 @@ def _markdown(results: dict) -> str:
     for rs, sets in results["rulesets"].items():
         for key, s in sets.items():
             c = s["config"]
-            lines.append(f"* {rs} ({key}): below {c['below']}, {c['evaluations']} drawings, steps "
-                         f"{c['steps']}, --shapes {c['shapes']}, --human-shapes {c['human_shapes']}, "
+            lines.append(f"* {rs} ({key}): below {c['below']}, {c['evaluations']} drawings, switch margin "
+                         f"{c.get('margin', 0)}, steps {c['steps']}, --shapes {c['shapes']}, "
+                         f"--human-shapes {c['human_shapes']}, first sketch {c.get('start', {}).get(key, 0)}, "
                          f"--limit {c['limit']}")
     lines += ["", "Pictures of sketches whose first suggestion the fit changed (per row: the sketch, the "
                   "network's first suggestion drawn, the fitted one drawn): "
@@ -178,11 +180,18 @@ def main(argv=None) -> None:
     ap.add_argument("--limit", type=int, help="at most this many sketches per set")
     ap.add_argument("--below", type=float, default=0.9)
     ap.add_argument("--evaluations", type=int, default=FitConfig().max_evaluations)
+    ap.add_argument("--margin", type=float, default=FitConfig().switch_margin,
+                    help="FitConfig.switch_margin")
+    ap.add_argument("--start", default="",
+                    help="first sketch index per set, e.g. a=160,b=150: leave out sketches used to "
+                         "choose the settings")
     ap.add_argument("--workers", type=int, default=1, help="processes drawing the test sets")
     ap.add_argument("--out", default=str(RESULTS / "sketch2pm_fit"), help="results path stem")
     args = ap.parse_args(argv)
-    cfg = FitConfig(max_evaluations=args.evaluations)
+    cfg = FitConfig(max_evaluations=args.evaluations, switch_margin=args.margin)
+    starts = {k.strip(): int(v) for k, v in (item.split("=") for item in args.start.split(",") if item.strip())}
     results = {"config": {"below": args.below, "evaluations": args.evaluations, "steps": list(cfg.steps),
+                          "margin": args.margin, "start": starts,
                           "shapes": args.shapes, "human_shapes": args.human_shapes, "limit": args.limit},
                "rulesets": {}}
     work = Path(args.work)
@@ -197,8 +206,10 @@ def main(argv=None) -> None:
         for key in [s.strip() for s in args.sets.split(",") if s.strip()]:
             ds = SketchDataset(work / name / SETS[key])
             # records of other settings must not be resumed into these
-            path = work / name / f"fit_records_{key}_below{args.below:g}_evals{args.evaluations}.jsonl"
-            recs = run_set(sug, ds, path, cfg, args.below, args.limit)
+            start = starts.get(key, 0)
+            path = work / name / (f"fit_records_{key}_from{start}_below{args.below:g}"
+                                  f"_evals{args.evaluations}_margin{args.margin:g}.jsonl")
+            recs = run_set(sug, ds, path, cfg, args.below, args.limit, start)
             results["rulesets"][name][key] = {**summarize(recs), "config": results["config"]}
             if key == "a":
                 changed_figure(sug, ds, recs, Path(args.out).parent / f"sketch2pm_fit_{name}.png",

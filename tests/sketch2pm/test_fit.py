@@ -75,9 +75,32 @@ def test_suggester_fits_only_below_the_threshold(tmp_path, containers):
     sketch = line_drawing(containers, p, size=96)
     sug = s.suggest(sketch, k=2)
     assert s.fit(sketch, sug, FitConfig(max_evaluations=1), below=0.0) == sug  # never below 0
-    fitted = s.fit(sketch, sug, FitConfig(max_evaluations=1))
+    fitted = s.fit(sketch, sug, FitConfig(max_evaluations=1, switch_margin=0.0))
     assert sorted(f.discrete["type"] for f in fitted) == sorted(x.discrete["type"] for x in sug)
     assert fitted[0].drawing_distance <= fitted[1].drawing_distance
+
+
+@pytest.mark.parametrize("distances, margin, order", [
+    ((0.010, 0.007, 0.009), 0.2, [1, 2, 0]),   # 30 % nearer: all by distance
+    ((0.010, 0.009, 0.008), 0.2, [0, 2, 1]),   # 20 % is not clearly nearer: the first stays
+    ((0.010, 0.009, 0.008), 0.0, [2, 1, 0]),   # no margin: plain order by distance
+])
+def test_rerank_keeps_the_first_unless_another_is_clearly_nearer(containers, distances, margin, order):
+    from shapefam.sketch2pm.fit import FitResult
+
+    space = containers.space
+    p = vase_params(containers)
+    x = space.normalize(p)
+    types = ["vase-solid-pedestal", "jar-solid-pedestal", "bowl-solid-pedestal"]
+    sug = [Suggestion(i + 1, 0.5 - 0.1 * i, {"type": t}, space.validate({**p, "type": t}), x.copy())
+           for i, t in enumerate(types)]
+    fitter = SketchFitter(containers, 64, FitConfig(switch_margin=margin))
+    by_type = dict(zip(types, distances))
+    fitter.fit = lambda image, discrete, start, seed=0: FitResult(
+        space.validate({**p, **discrete}), start, by_type[discrete["type"]], 0.02, 0, 1)
+    ranked = fitter.rerank(SketchDrawer(containers, 64).draw(p)[0], sug)
+    assert [s.discrete["type"] for s, _ in ranked] == [types[i] for i in order]
+    assert [s.rank for s, _ in ranked] == [1, 2, 3]
 
 
 def test_views_and_bad_input(containers):
@@ -93,6 +116,8 @@ def test_views_and_bad_input(containers):
         FitConfig(steps=(0.0,))
     with pytest.raises(InputError, match="max_evaluations"):
         FitConfig(max_evaluations=0)
+    with pytest.raises(InputError, match="switch_margin"):
+        FitConfig(switch_margin=1.0)
 
 
 def test_cli_suggest_fit(tmp_path, containers, capsys):
@@ -109,7 +134,7 @@ def test_cli_suggest_fit(tmp_path, containers, capsys):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["fit"]["applied"] and summary["fit"]["max_evaluations"] == 1
     d = [e["drawing_distance"] for e in summary["suggestions"]]
-    assert d == sorted(d) and [e["rank"] for e in summary["suggestions"]] == [1, 2]
+    assert all(v > 0 for v in d) and [e["rank"] for e in summary["suggestions"]] == [1, 2]
     assert main(["suggest", str(tmp_path / "v.png"), "--ruleset", "containers", "--out",
                  str(tmp_path / "o2"), "--model", str(model), "--fit", "-1"]) == 2
     assert "--fit" in capsys.readouterr().err

@@ -116,7 +116,6 @@ def test_suggest_with_fit_reranks_like_the_library(client, untrained_suggesters)
     direct = sug.fit(img, sug.suggest(img, k=2), FitConfig(max_evaluations=1))
     assert [g["discrete"] for g in got] == [d.discrete for d in direct]
     assert [g["drawing_distance"] for g in got] == pytest.approx([d.drawing_distance for d in direct])
-    assert got[0]["drawing_distance"] <= got[1]["drawing_distance"]
     plain = client.post("/api/suggest", json=_strokes_body(k=2)).json()["suggestions"]
     assert all(g["drawing_distance"] is None for g in plain)
     # the same through an upload; too many drawings is a 400 naming the field

@@ -171,7 +171,8 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
         fitted = state("window.shapefam.state.suggestions")
         assert sorted(json.dumps(s["discrete"], sort_keys=True) for s in fitted) == before_fit
         distances = [s["drawing_distance"] for s in fitted]
-        assert all(d is not None for d in distances) and distances == sorted(distances)
+        # nearest first, except that the network's first stays unless another is clearly nearer
+        assert all(d is not None for d in distances) and distances[1:] == sorted(distances[1:])
         assert "fitted" in browser.find_element(By.ID, "cards-hint").text
         _wait(lambda: len(browser.find_elements(By.CSS_SELECTOR, ".card .viewer.has-mesh")) == 3,
               what="the fitted meshes")

@@ -56,15 +56,24 @@ class FitConfig:
         Drawings per fit, the initial ones included (a budget: the search stops there).
     size : int or None
         Side of the normalized drawings compared (None: the model's input size).
+    switch_margin : float
+        :meth:`SketchFitter.rerank` puts another suggestion before the network's first only
+        when its fitted distance is below ``(1 - switch_margin)`` times the first one's: on
+        hand-drawn sketches the fitted distances of different classes come close, and a near
+        tie is better settled by the network.
     """
 
     steps: tuple = (0.16, 0.08, 0.04, 0.02)
     max_evaluations: int = 80
     size: int | None = None
+    switch_margin: float = 0.2
 
     def __post_init__(self):
         if not self.steps or any(not (0 < s <= 1) for s in self.steps):
             raise InputError(f"steps must be in (0, 1], got {self.steps!r}", field="steps")
+        if not 0.0 <= self.switch_margin < 1.0:
+            raise InputError(f"switch_margin must be in [0, 1), got {self.switch_margin!r}",
+                             field="switch_margin")
         if int(self.max_evaluations) < 1:
             raise InputError(f"max_evaluations must be >= 1, got {self.max_evaluations}",
                              field="max_evaluations")
@@ -304,7 +313,9 @@ class SketchFitter:
         return FitResult(params_of(x), x, best, start_distance, view, evals, history)
 
     def rerank(self, sketch, suggestions, *, seed: int = 0) -> list:
-        """Fit every suggestion and order them by fitted distance (nearest first).
+        """Fit every suggestion and order them by fitted distance (nearest first), except that
+        the first suggestion keeps its place unless another is clearly nearer
+        (:attr:`FitConfig.switch_margin`).
 
         Parameters
         ----------
@@ -322,6 +333,10 @@ class SketchFitter:
         for s in suggestions:
             r = self.fit(image, s.discrete, s.continuous_normalized, seed=seed)
             fitted.append((s, r))
-        fitted.sort(key=lambda sr: sr[1].distance)
+        first, rest = fitted[0], sorted(fitted[1:], key=lambda sr: sr[1].distance)
+        if rest and rest[0][1].distance < (1.0 - self.config.switch_margin) * first[1].distance:
+            fitted = sorted(fitted, key=lambda sr: sr[1].distance)
+        else:  # no clear winner: the network's first stays first
+            fitted = [first, *rest]
         return [(Suggestion(rank, s.probability, s.discrete, r.params, r.normalized, r.distance), r)
                 for rank, (s, r) in enumerate(fitted, start=1)]
