@@ -44,6 +44,7 @@ def _record(sug, fit_cfg, below, image, row) -> dict:
     vis = space.visible()
     out = {"truth": truth, "p1": float(net[0].probability), "fitted": fitted[0].drawing_distance is not None,
            "seconds": seconds,
+           "net_ranking": [{"combo": _combo(space, n), "probability": n.probability} for n in net],
            "fit_ranking": [{"combo": _combo(space, f), "distance": f.drawing_distance} for f in fitted]}
     for name, ranked in (("net", net), ("fit", fitted)):
         combos = [_combo(space, s) for s in ranked]
