@@ -116,6 +116,8 @@ def _markdown(results: dict) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for rs, sets in results["rulesets"].items():
         for key, s in sets.items():
+            if key == "tu_berlin":
+                continue
             n, f = s["net"], s["fit"]
             lines.append(f"| {rs} | ({key}) | {s['n']} | {s['fitted']} | {n['top1']:.1%} | {f['top1']:.1%} | "
                          f"{n['top3']:.1%} | {f['top3']:.1%} | {n['regression_error']:.1%} | "
@@ -125,6 +127,8 @@ def _markdown(results: dict) -> str:
                   "clean shapes drawn (every fifth in (a)), human-like shapes, sketch limit:", ""]
     for rs, sets in results["rulesets"].items():
         for key, s in sets.items():
+            if key == "tu_berlin":
+                continue
             c = s["config"]
             lines.append(f"* {rs} ({key}): below {c['below']}, {c['evaluations']} drawings, switch margin "
                          f"{c.get('margin', 0)}, steps {c['steps']}, --shapes {c['shapes']}, "
@@ -133,6 +137,20 @@ def _markdown(results: dict) -> str:
     lines += ["", "Pictures of sketches whose first suggestion the fit changed (per row: the sketch, the "
                   "network's first suggestion drawn, the fitted one drawn): "
               + ", ".join(f"[{rs}](sketch2pm_fit_{rs}.png)" for rs in results["rulesets"])]
+    tub = {rs: sets["tu_berlin"]["sketches"] for rs, sets in results["rulesets"].items() if "tu_berlin" in sets}
+    if tub:
+        lines += ["", "Real sketches (TU-Berlin, the first sketch of each category the gallery samples, "
+                      "always fitted; per row the sketch, the network's first suggestion drawn, the "
+                      "fitted one drawn). The fitted distance is what the fit minimizes, so it is "
+                      "lower by construction: these are pictures to judge, not a score. "
+                  + ", ".join(f"[{rs}](sketch2pm_fit_tu_berlin_{rs}.png)" for rs in tub), "",
+                  "| rule set | category | network's first | fitted first | distance network | distance fitted |",
+                  "|---|---|---|---|---|---|"]
+        for rs, items in tub.items():
+            for it in items:
+                lines.append(f"| {rs} | {it['category']} | {', '.join(map(str, it['network'].values()))} | "
+                             f"{', '.join(map(str, it['fitted'].values()))} | {it['network_distance']:.4f} | "
+                             f"{it['fitted_distance']:.4f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -165,6 +183,52 @@ def changed_figure(sug, ds, records: list[dict], path: Path, cfg, below: float, 
     return save_png(path, np.concatenate(rows, 0))
 
 
+def tu_berlin_figure(name: str, path: Path, cfg, per_category: int = 1, data_root=None) -> dict:
+    """Real sketches: the first of each TU-Berlin category of the rule set (the gallery's own
+    sampling), fitted always. Per row: the sketch, the network's first suggestion drawn, the
+    fitted first suggestion drawn. Returns per sketch the category, both first classes and both
+    distances (the fitted one is what the fit minimizes: a picture to look at, not a score)."""
+    import zlib
+
+    import cv2
+
+    from shapefam.datasets import tu_berlin
+    from shapefam.sketch2pm.fit import SketchDrawer, _Target, sketch_views
+    from shapefam.sketch2pm.human_gallery import CATEGORIES
+    from shapefam.sketch2pm.preprocess import preprocess_sketch
+    from shapefam.sketch2pm.suggest import Suggester
+    from shapefam.viz.images import save_png
+
+    ds = tu_berlin(data_root)
+    sug = Suggester.load(name)
+    size = sug.predictor.spec.image_size
+    drawer = SketchDrawer(sug.ruleset, size)
+    views = sketch_views(sug.ruleset)
+    rows, out = [], []
+    for cat in CATEGORIES[name]:
+        if cat not in ds:
+            continue
+        rng = np.random.default_rng([0, zlib.crc32(f"{name}/{cat}".encode())])
+        for j in sorted(rng.choice(ds.count(cat), min(6, ds.count(cat)), replace=False))[:per_category]:
+            image = preprocess_sketch(ds.image(cat, int(j)), size)
+            net = sug.suggest(image, k=3)
+            fitted = sug.fit(image, net, cfg)
+            target = _Target(image)
+            tiles = [image]
+            for s in (net[0], fitted[0]):
+                tiles.append(min((d for d in drawer.draw(s.params, views=views) if d is not None),
+                                 key=target.distance))
+            out.append({"category": cat, "index": int(j), "network": net[0].discrete,
+                        "fitted": fitted[0].discrete, "network_distance": target.distance(tiles[1]),
+                        "fitted_distance": fitted[0].drawing_distance})
+            print(f"  TU-Berlin {cat} #{j}: {out[-1]}", flush=True)
+            rows.append(np.concatenate([np.pad(cv2.resize(t, (160, 160), interpolation=cv2.INTER_AREA), 3,
+                                               constant_values=150) for t in tiles], 1))
+    if rows:
+        save_png(path, np.concatenate(rows, 0))
+    return {"sketches": out}
+
+
 def main(argv=None) -> None:
     from shapefam.sketch.shards import SketchDataset
     from shapefam.sketch2pm.evaluate import DatasetPlan, generate_datasets
@@ -188,6 +252,10 @@ def main(argv=None) -> None:
                          "choose the settings")
     ap.add_argument("--workers", type=int, default=1, help="processes drawing the test sets")
     ap.add_argument("--out", default=str(RESULTS / "sketch2pm_fit"), help="results path stem")
+    ap.add_argument("--tu-berlin", type=int, default=0, metavar="N",
+                    help="also fit the first N TU-Berlin sketches of each category of the rule set "
+                         "and draw them (sketch2pm_fit_tu_berlin_<R>.png)")
+    ap.add_argument("--data", default=None, help="data folder with tu-berlin/ (default: SHAPEFAM_DATA)")
     args = ap.parse_args(argv)
     cfg = FitConfig(max_evaluations=args.evaluations, switch_margin=args.margin)
     starts = {k.strip(): int(v) for k, v in (item.split("=") for item in args.start.split(",") if item.strip())}
@@ -215,6 +283,10 @@ def main(argv=None) -> None:
             if key == "a":
                 changed_figure(sug, ds, recs, Path(args.out).parent / f"sketch2pm_fit_{name}.png",
                                cfg, args.below)
+        if args.tu_berlin:
+            results["rulesets"][name]["tu_berlin"] = tu_berlin_figure(
+                name, Path(args.out).parent / f"sketch2pm_fit_tu_berlin_{name}.png", cfg,
+                args.tu_berlin, args.data)
             print(f"  ({key}) {json.dumps(results['rulesets'][name][key])}", flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -223,7 +295,7 @@ def main(argv=None) -> None:
     if out.with_suffix(".json").is_file():
         merged = json.loads(out.with_suffix(".json").read_text())
     for name, sets in results["rulesets"].items():
-        merged["rulesets"][name] = sets
+        merged["rulesets"].setdefault(name, {}).update(sets)
     out.with_suffix(".json").write_text(json.dumps(merged, indent=1))
     out.with_suffix(".md").write_text(_markdown(merged))
     print(f"wrote {out.with_suffix('.md')}")
