@@ -59,6 +59,7 @@ def test_rulesets_list_and_detail(client):
         assert r["dimension"] == rs.dimension
         assert r["num_continuous"] == rs.space.num_continuous
         assert r["discrete"] == {p.name: list(p.values) for p in rs.space.discrete}
+        assert r["fit_recommended"] is (name != "trees")  # measured worse for trees
     detail = client.get("/api/rulesets/jewelry").json()
     rs = get_ruleset("jewelry")
     assert detail["space"] == json.loads(rs.space.to_json())

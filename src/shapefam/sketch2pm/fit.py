@@ -40,6 +40,17 @@ MARGIN = 0.08
 FRONT_VIEW_RULESETS = ("jewelry",)
 
 
+# Rule sets where fitting measured no better than the network alone (benchmarks/results/
+# sketch2pm_fit.md): a tree's drawing depends on its random branching (the build seed), so
+# its fit chases branches the sketch does not share.
+FIT_NOT_RECOMMENDED = ("trees",)
+
+
+def fit_recommended(ruleset) -> bool:
+    """Whether fitting suggestions to the sketch measured at least as good as the network."""
+    return ruleset.name not in FIT_NOT_RECOMMENDED
+
+
 def sketch_views(ruleset):
     """The canonical views a user's sketch of this rule set is compared in (None: all)."""
     return [0] if ruleset.name in FRONT_VIEW_RULESETS else None

@@ -16,6 +16,7 @@ from PIL import Image, UnidentifiedImageError
 from pydantic import ValidationError
 
 from shapefam.errors import InputError
+from shapefam.sketch2pm.fit import fit_recommended
 from shapefam.sketch2pm.suggest import rasterize_strokes
 from shapefam.web.context import WebContext
 from shapefam.web.errors import NotFound, validation_error
@@ -37,6 +38,7 @@ def _summary(ctx: WebContext, name: str) -> dict:
     rs = ctx.ruleset(name)
     return {"name": name, "dimension": int(rs.dimension), "has_model": ctx.has_model(name),
             "untrained": ctx.is_untrained(name),
+            "fit_recommended": fit_recommended(rs),
             "num_continuous": rs.space.num_continuous,
             "discrete": {p.name: list(p.values) for p in rs.space.discrete}}
 

@@ -7,6 +7,8 @@ const SUGGEST_DEBOUNCE = 250; // ms after the last change of the drawing
 const FIT_DRAWINGS = 30;      // drawings per suggestion for "Fit to my drawing" (the server's limit)
 const NETWORK_HINT = "ranked by the network's probability · click one to refine it";
 const FIT_HINT = 'fitted to your drawing · ranked by how closely each one matches it';
+const FIT_TITLE = 'Draw each suggestion, adjust its parameters until the drawing matches yours, '
+  + 'and rank them by how closely they match (several seconds)';
 const BUILD_DEBOUNCE = 180;   // ms after the last slider move
 
 const $ = (sel) => document.querySelector(sel);
@@ -163,6 +165,7 @@ async function suggestNow() {
 // "Fit to my drawing": the same suggestions, each fitted to the sketch and re-ranked (slow)
 async function fitNow() {
   if (!state.detail || !state.detail.has_model || sketch.isEmpty || state.inFlight) return;
+  if (state.detail.fit_recommended === false) return;
   scheduleSuggest.cancel();
   state.inFlight = true;
   const seq = ++state.seq;
@@ -180,7 +183,7 @@ async function fitNow() {
     setStatus(err.message, 'error');
   } finally {
     state.inFlight = false;
-    $('#fit').disabled = !state.suggestions.length;
+    renderCards();
     if (state.pending) { state.pending = false; suggestNow(); }
   }
 }
@@ -218,7 +221,10 @@ function renderCards() {
     ? 'This shape family has no sketch model yet.'
     : 'Suggestions appear here as you draw.';
   empty.style.display = list.length ? 'none' : '';
-  $('#fit').disabled = !list.length;
+  const fitOk = !state.detail || state.detail.fit_recommended !== false;
+  $('#fit').disabled = !list.length || !fitOk;
+  $('#fit').title = fitOk ? FIT_TITLE
+    : 'Fitting measured no better than the network for this shape family';
   cardViewers.forEach((v, i) => {
     const s = list[i];
     if (!v.card.parentNode) wrap.insertBefore(v.card, empty);
