@@ -1,18 +1,11 @@
 """The model card's training sentence (benchmarks/sketch2pm.py) names what a retrain kept."""
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "sketch2pm.py"
+from benchmark_scripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_sketch2pm", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("sketch2pm")
 
 
 CFG = {"num_threads": 1, "init_checkpoint": "prev.pt", "phases": ["regression"]}

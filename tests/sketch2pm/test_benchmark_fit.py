@@ -1,25 +1,20 @@
 """benchmarks/sketch2pm_fit.py: per-sketch records, resuming, reuse across thresholds, the table."""
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from benchmark_scripts import load_benchmark
 
 from shapefam.procedural import get_ruleset
 from shapefam.sketch2pm.fit import FitConfig
 from shapefam.sketch2pm.suggest import Suggestion
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "sketch2pm_fit.py"
 TYPES = ["vase-solid-pedestal", "jar-solid-pedestal", "bowl-solid-pedestal"]
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_sketch2pm_fit", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("sketch2pm_fit")
 
 
 class FakeSuggester:

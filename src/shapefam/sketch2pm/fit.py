@@ -24,10 +24,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from shapefam.errors import InputError
+from shapefam.sketch2pm.agreement import _edt_to_ink
 
 # the training sketches' drawing settings (shapefam.sketch2pm.evaluate: clean style)
 RENDER_SIZE = 256
@@ -193,7 +193,8 @@ class SketchDrawer:
 
 
 class _Target:
-    """A normalized sketch with its distance transform, for repeated chamfer distances."""
+    """A normalized sketch with its distance transform, for repeated chamfer distances
+    (:func:`shapefam.sketch2pm.agreement.chamfer_distance` with the sketch's half done once)."""
 
     def __init__(self, image: np.ndarray):
         self.ink = image < 128
@@ -209,10 +210,6 @@ class _Target:
         if not ink.any():
             return float("inf")
         return float(0.5 * (self.edt[ink].mean() + _edt_to_ink(drawing)[self.ink].mean()) / self.side)
-
-
-def _edt_to_ink(img):
-    return cv2.distanceTransform((img >= 128).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
 class SketchFitter:
