@@ -37,7 +37,7 @@ def _record(sug, fit_cfg, below, image, row) -> dict:
     space = sug.ruleset.space
     net = sug.suggest_prepared(image[None], k=3)[0]
     t0 = time.perf_counter()
-    fitted = sug.fit(image, net, fit_cfg, below=below)
+    fitted = sug.fit(image, net, fit_cfg, below=below, prepared=True)
     seconds = time.perf_counter() - t0
     truth = [int(v) for v in row["discrete"]]
     mask = np.asarray(row["mask"], bool)
@@ -171,7 +171,7 @@ def changed_figure(sug, ds, records: list[dict], path: Path, cfg, below: float, 
     for i in picked:
         image = ds[i]["image"]
         net = sug.suggest_prepared(image[None], k=3)[0]
-        fitted = sug.fit(image, net, cfg, below=below)
+        fitted = sug.fit(image, net, cfg, below=below, prepared=True)
         target = _Target(image)
         tiles = [image]
         for s in (net[0], fitted[0]):
@@ -212,7 +212,7 @@ def tu_berlin_figure(name: str, path: Path, cfg, per_category: int = 1, data_roo
         for j in sorted(rng.choice(ds.count(cat), min(6, ds.count(cat)), replace=False))[:per_category]:
             image = preprocess_sketch(ds.image(cat, int(j)), size)
             net = sug.suggest(image, k=3)
-            fitted = sug.fit(image, net, cfg)
+            fitted = sug.fit(image, net, cfg, prepared=True)
             target = _Target(image)
             tiles = [image]
             for s in (net[0], fitted[0]):

@@ -32,7 +32,8 @@ class FakeSuggester:
         probs = [p1, (1 - p1) * 0.6, (1 - p1) * 0.4]
         return [[Suggestion(i + 1, probs[i], {"type": t}, {}, x.copy()) for i, t in enumerate(TYPES)]]
 
-    def fit(self, image, net, cfg, below=1.0):
+    def fit(self, image, net, cfg, below=1.0, prepared=False):
+        assert prepared  # dataset rows are in the network's format
         if net[0].probability >= below:
             return net
         self.fits += 1

@@ -352,7 +352,7 @@ class Suggester:
     # -- fitting to the sketch ----------------------------------------------------------------
 
     def fit(self, image, suggestions: Sequence[Suggestion], config=None, *, below: float = 1.0,
-            seed: int = 0, backend: str | None = None) -> list[Suggestion]:
+            seed: int = 0, backend: str | None = None, prepared: bool = False) -> list[Suggestion]:
         """Re-rank suggestions by how closely their drawings match the sketch, fitting their
         continuous parameters first (:mod:`shapefam.sketch2pm.fit`; seconds, not milliseconds).
 
@@ -373,6 +373,9 @@ class Suggester:
         backend : str, optional
             Render backend of the drawings (:class:`~shapefam.sketch2pm.fit.SketchDrawer`;
             ``"embree"`` from a thread other than the one that first rendered).
+        prepared : bool
+            ``image`` is already in the network's format (e.g. a dataset row or the
+            ``sketch.png`` of :func:`suggest_to_folder`): no preprocessing.
 
         Returns
         -------
@@ -384,6 +387,10 @@ class Suggester:
         suggestions = list(suggestions)
         if not suggestions or suggestions[0].probability >= below:
             return suggestions
+        if not prepared:
+            from shapefam.sketch2pm.preprocess import preprocess_sketch
+
+            image = preprocess_sketch(image, self.predictor.spec.image_size)
         fitter = SketchFitter(self.ruleset, self.predictor.spec.image_size,
                               config or FitConfig(), views=sketch_views(self.ruleset), backend=backend)
         return [s for s, _ in fitter.rerank(image, suggestions, seed=seed)]
@@ -523,7 +530,8 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
     prepared = pred.image
     suggestions = suggester._suggestions(pred.continuous, pred.discrete_probs, k)
     if fit is not None:
-        suggestions = suggester.fit(prepared, suggestions, fit, below=fit_below, seed=seed)
+        suggestions = suggester.fit(prepared, suggestions, fit, below=fit_below, seed=seed,
+                                    prepared=True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_png(out / "sketch.png", prepared)
