@@ -148,3 +148,18 @@ def test_ray_caster_draws_the_same_lines(containers):
     assert len(egl) == len(embree) == 3
     for a, b in zip(egl, embree):
         assert (a == b).mean() > 0.995
+
+
+def test_fitting_trees_warns_that_it_measured_worse(tmp_path, caplog):
+    from test_suggest import random_checkpoint
+
+    s = Suggester.load("trees", random_checkpoint("trees", tmp_path / "t.pt"))
+    img = np.full((64, 64), 255, np.uint8)
+    img[10:54, 30:34] = 0
+    sug = s.suggest(img, k=1)
+    with caplog.at_level("WARNING"):
+        assert s.fit(img, sug, FitConfig(max_evaluations=1), below=0.0) == sug  # not fitted
+    assert "no better" not in caplog.text
+    with caplog.at_level("WARNING"):
+        fitted = s.fit(img, sug, FitConfig(max_evaluations=1))
+    assert "no better than the network" in caplog.text and fitted[0].drawing_distance is not None

@@ -382,11 +382,14 @@ class Suggester:
         list of Suggestion
             Nearest drawing first, ranks renumbered, each with its ``drawing_distance``.
         """
-        from shapefam.sketch2pm.fit import FitConfig, SketchFitter, sketch_views
+        from shapefam.sketch2pm.fit import FitConfig, SketchFitter, fit_recommended, sketch_views
 
         suggestions = list(suggestions)
         if not suggestions or suggestions[0].probability >= below:
             return suggestions
+        if not fit_recommended(self.ruleset):
+            log.warning("fitting %s suggestions measured no better than the network alone "
+                        "(benchmarks/results/sketch2pm_fit.md)", self.ruleset.name)
         if not prepared:
             from shapefam.sketch2pm.preprocess import preprocess_sketch
 
