@@ -106,6 +106,8 @@ class FitResult:
         Index of the canonical view the drawing is compared in.
     evaluations : int
         Drawings made.
+    history : list of float
+        The distance after the start and after each accepted step (never increasing).
     """
 
     params: dict
@@ -136,11 +138,6 @@ class SketchDrawer:
         self.size = int(size)
         self.backend = backend
         self._image_size = min(2 * self.size, RENDER_SIZE)
-
-    def num_views(self, params) -> int:
-        if self.ruleset.dimension == 2:
-            return 1
-        return len(self.ruleset.canonical_views(params))
 
     def draw(self, params, views=None, seed: int = 0) -> list:
         """Drawings of ``params`` in the given canonical views (all when None): a list of

@@ -380,7 +380,9 @@ class Suggester:
         Returns
         -------
         list of Suggestion
-            Nearest drawing first, ranks renumbered, each with its ``drawing_distance``.
+            Nearest drawing first (the network's first keeps its place unless another is
+            clearly nearer: ``FitConfig.switch_margin``), ranks renumbered, each with its
+            ``drawing_distance``.
         """
         from shapefam.sketch2pm.fit import FitConfig, SketchFitter, fit_recommended, sketch_views
 
