@@ -133,6 +133,7 @@ def test_cli_suggest_fit(tmp_path, containers, capsys):
     assert rc == 0 and "drawing distance" in capsys.readouterr().out
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["fit"]["applied"] and summary["fit"]["max_evaluations"] == 1
+    assert summary["fit"]["switch_margin"] == FitConfig().switch_margin
     d = [e["drawing_distance"] for e in summary["suggestions"]]
     assert all(v > 0 for v in d) and [e["rank"] for e in summary["suggestions"]] == [1, 2]
     assert main(["suggest", str(tmp_path / "v.png"), "--ruleset", "containers", "--out",

@@ -554,7 +554,7 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
                "sketch": "sketch.png", "suggestions": entries}
     if fit is not None:
         summary["fit"] = {"steps": list(fit.steps), "max_evaluations": int(fit.max_evaluations),
-                          "below": float(fit_below),
+                          "switch_margin": float(fit.switch_margin), "below": float(fit_below),
                           "applied": any(s.drawing_distance is not None for s in suggestions)}
     tmp = out / ".summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
