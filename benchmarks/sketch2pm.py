@@ -126,7 +126,9 @@ def train_config(args):
                             val_fraction=args.val_fraction,
                             regression_dropout=args.regression_dropout,
                             regression_pool=args.regression_pool,
-                            classification_pool=args.classification_pool, **pretrain)
+                            classification_pool=args.classification_pool,
+                            schedule=getattr(args, "schedule", "onecycle"),
+                            augment=getattr(args, "augment", True), **pretrain)
 
 
 def cmd_train(args) -> None:
@@ -283,6 +285,25 @@ def _training_time(cfg: dict, metrics: dict) -> str:
             f"{rows_text}{version_text}.")
 
 
+def _training_settings(cfg: dict) -> str:
+    """The optimizer settings of a run, for its model card; a retrain of some phases names only
+    the step rates of those (the kept branch was trained as the previous card recorded)."""
+    schedule = ("one-cycle, peak step rate" if cfg.get("schedule", "onecycle") == "onecycle"
+                else "constant step rate")
+    phases = cfg.get("phases") if cfg.get("init_checkpoint") else None
+    rates = [f"{cfg['lr_' + ph]} ({ph})" for ph in ("classification", "regression")
+             if not phases or ph in phases]
+    kept = [ph for ph in ("classification", "regression") if phases and ph not in phases]
+    return (f"AdamW, {schedule} {' / '.join(rates)}, weight decay {cfg['weight_decay']}, dropout "
+            f"{cfg['dropout']}"
+            + (f" (regression branch: {cfg['regression_dropout']})"
+               if cfg.get("regression_dropout") is not None and "regression" not in kept else "")
+            + f", batch {cfg['batch_size']}, augmentation {'on' if cfg.get('augment', True) else 'off'}, "
+            f"up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}"
+            + (f"; the kept {' and '.join(kept)} branch: as trained for the previous network"
+               if kept else "") + "), ")
+
+
 def _grid_note(spec: dict) -> str:
     """How each branch's backbone output is pooled, when not the default 2 x 2 of both."""
     grids = [spec.get("regression_pool") or 2, spec.get("classification_pool") or 2]
@@ -329,19 +350,15 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + (f" --regression-pool {cfg['regression_pool']}" if cfg.get("regression_pool") else "")
         + (f" --classification-pool {cfg['classification_pool']}"
            if cfg.get("classification_pool") else "")
+        + (" --schedule constant" if cfg.get("schedule") == "constant" else "")
+        + ("" if cfg.get("augment", True) else " --no-augment")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
         + "` (equivalently `shapefam train sketch2pm` with the same options); shipping: "
         "`python benchmarks/sketch2pm.py "
         f"--work WORK ship --ruleset {ruleset} --size {ck['spec']['image_size']}`.",
-        f"* **Training**: AdamW, one-cycle, peak step rate {cfg['lr_classification']} (classification) / "
-        f"{cfg['lr_regression']} (regression), weight decay {cfg['weight_decay']}, dropout "
-        f"{cfg['dropout']}"
-        + (f" (regression branch: {cfg['regression_dropout']})"
-           if cfg.get("regression_dropout") is not None else "")
-        + f", batch {cfg['batch_size']}, "
-        f"augmentation on, up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}), "
+        "* **Training**: " + _training_settings(cfg)
         + (f"{metrics.get('train_rows')} training / {metrics.get('val_rows')} validation sketches, "
            if metrics.get("val_rows") else
            f"{metrics.get('train_rows')} training sketches and no validation split (every "
@@ -967,6 +984,10 @@ def main(argv=None) -> None:
     p.add_argument("--init-from", help="start from this trained network; with --phases "
                    "(default: regression) retrain only those phases")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression"))
+    p.add_argument("--schedule", default="onecycle", choices=("onecycle", "constant"),
+                   help="step-rate schedule (constant: no warm-up, for fine-tuning with --init-from)")
+    p.add_argument("--no-augment", dest="augment", action="store_false",
+                   help="train on the drawings as they are (no affine, stroke or gap jitter)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--size", type=int, default=MODEL_SIZE, help="network input side (64 or 96)")

@@ -29,3 +29,36 @@ def test_card_is_silent_on_versions_when_they_agree_or_are_unknown(bench):
 def test_card_of_a_fresh_run_has_no_kept_phase(bench):
     text = bench._training_time({"num_threads": 1}, {"seconds": 90})
     assert text.endswith(".") and "kept" not in text
+
+
+SETTINGS = {"lr_classification": 1e-4, "lr_regression": 0.003, "weight_decay": 5e-4, "dropout": 0.5,
+            "regression_dropout": 0.0, "batch_size": 32, "epochs": 6, "patience": 3}
+
+
+def test_card_settings_of_a_classification_retrain_name_only_its_rate_schedule_and_augmentation(bench):
+    cfg = dict(SETTINGS, init_checkpoint="prev.pt", phases=["classification"], schedule="constant",
+               augment=False)
+    text = bench._training_settings(cfg)
+    assert "constant step rate 0.0001 (classification)" in text
+    assert "0.003" not in text and "regression branch: 0.0" not in text  # the kept branch's settings
+    assert "augmentation off" in text and "kept regression branch" in text
+
+
+def test_card_settings_of_a_fresh_run_name_both_rates(bench):
+    text = bench._training_settings(dict(SETTINGS))  # configs before schedule/augment were recorded
+    assert "one-cycle, peak step rate 0.0001 (classification) / 0.003 (regression)" in text
+    assert "augmentation on" in text and "kept" not in text
+
+
+def test_train_options_reach_the_training_config(bench):
+    import argparse
+
+    args = argparse.Namespace(ruleset="jewelry", arch="two_branch", size=128, epochs=6, patience=3,
+                              threads=1, seed=0, lr_classification=1e-4, lr_regression=0.003,
+                              batch_size=32, val_fraction=0.1, regression_dropout=0.0,
+                              regression_pool=None, classification_pool=None, pretrain_path=None,
+                              init_from="prev.pt", phases=["classification"], schedule="constant",
+                              augment=False)
+    cfg = bench.train_config(args)
+    assert cfg.schedule == "constant" and cfg.augment is False
+    assert cfg.phases == ("classification",) and cfg.init_checkpoint == "prev.pt"

@@ -51,6 +51,9 @@ def register(subparsers) -> None:
     p.add_argument("--patience", type=int)
     p.add_argument("--max-train-rows", type=int, help="cap the number of training sketches")
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--schedule", choices=("onecycle", "constant"),
+                   help="step-rate schedule (default: the preset's; constant suits fine-tuning "
+                        "with --init-from)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/last.pt")
@@ -80,7 +83,8 @@ def run_sketch2pm(args) -> int:
                  "image_size": args.image_size, "seed": args.seed, "num_threads": args.threads}
     for key, value in (("epochs", args.epochs), ("batch_size", args.batch_size),
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
-                       ("augment", args.augment), ("val_fraction", args.val_fraction),
+                       ("augment", args.augment), ("schedule", args.schedule),
+                       ("val_fraction", args.val_fraction),
                        ("regression_dropout", args.regression_dropout),
                        ("regression_pool", args.regression_pool),
                        ("classification_pool", args.classification_pool),
