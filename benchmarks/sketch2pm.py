@@ -43,13 +43,15 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 }
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
-    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 20000 "
-                   "--variants 1 --human-shapes 150   (run as --shapes 5000, 7.3 min, then resumed "
-                   "with --shapes 20000, 23.5 min; one worker each)"],
-    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 12000 --variants 1 "
-                "--human-shapes 150 --front-view-only --image-size 128   (run as --shapes 9000 "
-                "--minutes 16, stopped after 6967 shapes, then resumed with --shapes 12000 "
-                "--parts train, 8.6 min; one worker each)"],
+    "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 32000 "
+                   "--variants 1 --human-shapes 150   (58.8 min, one worker, beside another job; "
+                   "the kept regression branch learned from the first 20000 shapes of the same "
+                   "seeds, made as --shapes 5000, 7.3 min, then resumed with --shapes 20000, "
+                   "23.5 min)"],
+    "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 16000 --variants 1 "
+                "--human-shapes 150 --front-view-only --image-size 128   (35.5 min, one worker, "
+                "beside another job; the kept regression branch learned from the first 12000 "
+                "shapes of the same seeds)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 6000 --variants 2 "
               "--human-shapes 150   (11.2 min, one worker)"],
 }
