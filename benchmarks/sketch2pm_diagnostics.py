@@ -1,9 +1,10 @@
-"""Why is the sketch -> parameters regression error high? Three measurements.
+"""What limits the sketch -> parameters accuracy? Five measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
     python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
+    python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
 
 * ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
   first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
@@ -17,6 +18,10 @@
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
   much per length parameter (in units of the parameter's range).
+* ``lookalikes``: how much ink tells a drawing from the drawing of the same shape with one
+  discrete parameter changed (jewelry: the decoration); a bound on the top-1 of any reader, and
+  the shipped network's top-1 on those drawings, per band and per parameter range. Per-shape
+  rows go to benchmarks/results/sketch2pm_lookalikes_R.jsonl.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -214,12 +219,106 @@ def cmd_scale_floor(args) -> dict:
     return {"shapes": args.shapes, "rows": rows, "mean": float(np.mean(allv))}
 
 
+LOOKALIKE_INK = (5, 20, 50)   # differing ink pixels under which two drawings count alike
+LOOKALIKE_TOLERANCE = 1.5     # pixels: ink this near the other drawing's ink is shared
+
+
+def _differing_ink(a: np.ndarray, b: np.ndarray) -> int:
+    """Ink pixels of either drawing farther than LOOKALIKE_TOLERANCE from the other's ink (a
+    mean chamfer distance would let the shared outline drown a small decoration)."""
+    from shapefam.sketch2pm.agreement import _edt_to_ink
+
+    if b is None:
+        return int((a < 128).sum())
+    return int(((a < 128) & (_edt_to_ink(b) > LOOKALIKE_TOLERANCE)).sum()
+               + ((b < 128) & (_edt_to_ink(a) > LOOKALIKE_TOLERANCE)).sum())
+
+
+def cmd_lookalikes(args) -> dict:
+    """Drawings whose class a line drawing cannot show: each sampled shape is drawn as the
+    training sketches are (original variant, first canonical view), then again with only the
+    discrete parameter ``args.swap`` changed to each other valid value; the ink that tells the
+    original from its nearest such drawing says how far the class shows at all. The shipped
+    network reads the original drawing; its top-1 is reported per band of differing ink."""
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.fit import SketchDrawer
+    from shapefam.sketch2pm.suggest import Suggester
+
+    rs = get_ruleset(args.ruleset)
+    space = rs.space
+    names = [p.name for p in space.discrete]
+    if args.swap not in names:
+        raise SystemExit(f"--swap must be one of {names}, got {args.swap!r}")
+    valid = [tuple(c[n] for n in names) for c in space.combinations()]
+    sug = Suggester.load(args.ruleset)
+    drawer = SketchDrawer(rs, sug.predictor.spec.image_size)
+    rng = np.random.default_rng(args.seed)
+    rows, t0 = [], time.time()
+    while len(rows) < args.shapes:
+        p = rs.sample(rng)
+        own = drawer.draw(p, views=[0])[0]
+        if own is None:
+            continue
+        alts = {}
+        for v in space.parameter(args.swap).values:
+            q = dict(p, **{args.swap: v})
+            if v == p[args.swap] or tuple(q[n] for n in names) not in valid:
+                continue
+            alts[v] = _differing_ink(own, drawer.draw(q, views=[0])[0])
+        pred = sug.suggest_prepared(own[None], k=1)[0][0].discrete
+        rows.append({"value": p[args.swap], "alternatives": alts,
+                     "correct": all(pred[n] == p[n] for n in names),
+                     "params": {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in p.items()}})
+        if len(rows) % 50 == 0:
+            print(f"{len(rows)} shapes, {time.time() - t0:.0f} s", flush=True)
+    nearest = np.array([min(r["alternatives"].values()) for r in rows])
+    correct = np.array([r["correct"] for r in rows])
+    bands = []
+    edges = (0, *LOOKALIKE_INK, np.inf)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (nearest >= lo) & (nearest < hi)
+        bands.append({"from_ink": lo, "to_ink": None if np.isinf(hi) else hi, "shapes": int(m.sum()),
+                      "top1": float(correct[m].mean()) if m.any() else None})
+    # a reader that cannot tell drawings apart that differ in fewer than t ink pixels picks
+    # one of the lookalikes at best
+    bounds = {}
+    for t in LOOKALIKE_INK:
+        alike = [1 + sum(d < t for d in r["alternatives"].values()) for r in rows]
+        bounds[str(t)] = float(np.mean([1.0 / m for m in alike]))
+    per_value = {}
+    for v in space.parameter(args.swap).values:
+        m = np.array([r["value"] == v for r in rows])
+        if m.any():
+            per_value[v] = {"shapes": int(m.sum()), f"alike_below_{LOOKALIKE_INK[0]}_ink": float((nearest[m] < LOOKALIKE_INK[0]).mean()),
+                            "top1": float(correct[m].mean())}
+    # top-1 per quarter of each continuous parameter: where in the space the class is hard to read
+    by_parameter = {}
+    masks = np.array([space.mask(r["params"]) for r in rows], bool)
+    for j, c in enumerate(space.continuous):
+        m = masks[:, j]   # only the shapes the parameter applies to
+        if m.sum() < 40:
+            continue
+        v, ok = np.array([r["params"][c.name] for r in rows])[m], correct[m]
+        q = np.searchsorted(np.quantile(v, [0.25, 0.5, 0.75]), v, side="right")
+        by_parameter[c.name] = [{"from": float(v[q == i].min()), "to": float(v[q == i].max()),
+                                 "shapes": int((q == i).sum()), "top1": float(ok[q == i].mean())}
+                                for i in range(4) if (q == i).any()]
+    print({"bounds": bounds, "per_value": per_value})
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with open(RESULTS / f"sketch2pm_lookalikes_{args.ruleset}.jsonl", "w") as f:
+        f.writelines(json.dumps(r) + "\n" for r in rows)
+    return {"ruleset": args.ruleset, "swap": args.swap, "shapes": len(rows), "seed": args.seed,
+            "image_size": drawer.size, "top1": float(correct.mean()), "bands": bands,
+            "accuracy_bounds": bounds, "per_value": per_value, "by_parameter": by_parameter,
+            "rows_file": f"sketch2pm_lookalikes_{args.ruleset}.jsonl"}
+
+
 def _pct(v) -> str:
     return f"{100 * v:.1f}%"
 
 
 def markdown(res: dict) -> str:
-    lines = ["# sketch2pm diagnostics: what limits the regression error", "",
+    lines = ["# sketch2pm diagnostics: what limits the accuracy", "",
              "Generated by `benchmarks/sketch2pm_diagnostics.py` (see its docstring for each "
              "measurement).", ""]
     if "step_rate" in res:
@@ -249,6 +348,37 @@ def markdown(res: dict) -> str:
                   f"{_pct(s['mean'])}.", "", "| length parameter | floor |", "|---|---|"]
         lines += [f"| {k} | {_pct(v)} |" for k, v in s["rows"].items()]
         lines.append("")
+    for r, d in res.get("lookalikes", {}).items():
+        lines += [f"## Can a drawing show the {d['swap']}? {r} (`lookalikes`)", "",
+                  f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
+                  f"sketches are ({d['image_size']} px, original variant, first view) and again "
+                  f"with only `{d['swap']}` changed to each other valid value. Differing ink: "
+                  f"pixels of either drawing farther than {LOOKALIKE_TOLERANCE} px from the "
+                  f"other's ink, for the nearest other value. The shipped network reads the "
+                  f"original drawings: top-1 {_pct(d['top1'])} over all.", "",
+                  "| differing ink (px) | shapes | shipped top-1 |", "|---|---|---|"]
+        for b in d["bands"]:
+            hi = "" if b["to_ink"] is None else b["to_ink"]
+            top = "-" if b["top1"] is None else _pct(b["top1"])
+            lines.append(f"| {b['from_ink']}-{hi} | {b['shapes']} | {top} |")
+        lines += ["", "Best possible top-1 of a reader that cannot tell apart drawings differing "
+                  "in fewer than t ink pixels (it picks one of the lookalikes): "
+                  + ", ".join(f"t = {t}: {_pct(v)}" for t, v in d["accuracy_bounds"].items()) + ".", "",
+                  f"| {d['swap']} | shapes | below {LOOKALIKE_INK[0]} px of differing ink | shipped top-1 |",
+                  "|---|---|---|---|"]
+        key = f"alike_below_{LOOKALIKE_INK[0]}_ink"
+        lines += [f"| {v} | {x['shapes']} | {_pct(x[key])} | {_pct(x['top1'])} |"
+                  for v, x in d["per_value"].items()]
+        spread = sorted(d["by_parameter"].items(),
+                        key=lambda kv: -(max(b["top1"] for b in kv[1]) - min(b["top1"] for b in kv[1])))
+        lines += ["", "Shipped top-1 per quarter of the continuous parameters where it varies most "
+                  "(over the shapes each applies to):", "",
+                  "| parameter | 1st quarter | 2nd | 3rd | 4th |", "|---|---|---|---|---|"]
+        for name, qs in spread[:4]:
+            lines.append(f"| {name} | " + " | ".join(
+                f"{_pct(b['top1'])} ({b['from']:.3g}-{b['to']:.3g}, {b['shapes']} shapes)"
+                for b in qs) + " |")
+        lines.append("")
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -275,13 +405,22 @@ def main(argv=None) -> None:
     p.add_argument("--sizes", type=int, nargs="+", default=[2000, 6160])
     p.add_argument("--steps", type=int, default=3000)
     p.set_defaults(func=cmd_data_size, key="data_size")
+    p = sub.add_parser("lookalikes")
+    p.add_argument("--ruleset", default="jewelry")
+    p.add_argument("--swap", default="decoration", help="the discrete parameter to swap")
+    p.add_argument("--shapes", type=int, default=300)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_lookalikes, key="lookalikes")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    results[args.key] = args.func(args)
+    if args.key == "lookalikes":   # one entry per rule set
+        results.setdefault("lookalikes", {})[args.ruleset] = args.func(args)
+    else:
+        results[args.key] = args.func(args)
     _save(results)
 
 
