@@ -286,11 +286,12 @@ def cmd_lookalikes(args) -> dict:
         alike = [1 + sum(d < t for d in r["alternatives"].values()) for r in rows]
         bounds[str(t)] = float(np.mean([1.0 / m for m in alike]))
     per_value = {}
+    alike_key = f"alike_below_{LOOKALIKE_INK[0]}_ink"
     for v in space.parameter(args.swap).values:
         m = np.array([r["value"] == v for r in rows])
         if m.any():
-            per_value[v] = {"shapes": int(m.sum()), f"alike_below_{LOOKALIKE_INK[0]}_ink": float((nearest[m] < LOOKALIKE_INK[0]).mean()),
-                            "top1": float(correct[m].mean())}
+            per_value[v] = {"shapes": int(m.sum()), "top1": float(correct[m].mean()),
+                            alike_key: float((nearest[m] < LOOKALIKE_INK[0]).mean())}
     # top-1 per quarter of each continuous parameter: where in the space the class is hard to read
     by_parameter = {}
     masks = np.array([space.mask(r["params"]) for r in rows], bool)
