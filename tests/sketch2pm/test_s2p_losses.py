@@ -39,6 +39,17 @@ def test_top_k_combinations_match_brute_force():
         assert np.allclose(joint[b], [scores[c] for c in best])
 
 
+def test_top_k_combinations_rank_float32_zeros_without_warning():
+    import warnings
+
+    probs = [np.array([[0.0, 1.0, 0.0]], np.float32), np.array([[0.25, 0.75]], np.float32)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # a softmax that underflowed to 0 must not warn
+        combos, joint = top_k_combinations(probs, 3)
+    assert [tuple(c) for c in combos[0]] == [(1, 1), (1, 0), (0, 1)]
+    assert np.allclose(joint[0], [0.75, 0.25, 0.0]) and np.isfinite(joint).all()
+
+
 def test_discrete_metrics_and_regression_error():
     probs = [np.array([[0.6, 0.4], [0.3, 0.7]]), np.array([[0.9, 0.1], [0.5, 0.5]])]
     target = np.array([[1, 0], [1, 1]])

@@ -62,7 +62,9 @@ def top_k_combinations(probs: list[np.ndarray], k: int) -> tuple[np.ndarray, np.
     combos = np.zeros((b, 1, 0), np.int64)
     for p in probs:
         n = p.shape[1]
-        cand = logp[:, :, None] + np.log(np.maximum(p, 1e-300))[:, None, :]  # (B, beam, n)
+        # float64 first: in float32 the 1e-300 floor is itself 0 and log(0) warns
+        p = np.maximum(np.asarray(p, np.float64), 1e-300)
+        cand = logp[:, :, None] + np.log(p)[:, None, :]  # (B, beam, n)
         flat = cand.reshape(b, -1)
         keep = min(k, flat.shape[1])
         idx = np.argsort(-flat, axis=1, kind="stable")[:, :keep]
