@@ -137,6 +137,29 @@ def test_regression_retrain_may_change_the_regression_grid(toy_data, tmp_path):
             TrainConfig.fast(**{name: 0}, **TINY)
 
 
+def test_init_checkpoint_may_change_the_input_side_only_when_every_phase_retrains(toy_data, tmp_path):
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    finer = {**TINY, "image_size": 40}
+    run = train(TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint), **finer),
+                toy_data, tmp_path / "finer")
+    assert load(run.best_checkpoint).meta["spec"].image_size == 40
+    # the finer network starts from every weight of the coarser one
+    from shapefam.sketch2pm.networks import build_model
+    from shapefam.sketch2pm.train import apply_init_checkpoint, model_spec
+
+    cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint), **finer)
+    ds = SketchDataset(toy_data)
+    spec = model_spec(cfg, ds.num_continuous, ds.discrete_sizes)
+    model = build_model(spec)
+    apply_init_checkpoint(model, spec, cfg)
+    start = load(first.best_checkpoint).state_dict()
+    assert all(torch.equal(v, model.state_dict()[k]) for k, v in start.items())
+    kept = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                            phases=("classification",), **finer)
+    with pytest.raises(InputError, match="image_size"):
+        train(kept, toy_data, tmp_path / "kept")
+
+
 def test_retrain_options_are_checked(toy_data, tmp_path):
     with pytest.raises(InputError, match="init_checkpoint"):
         TrainConfig.fast(phases=("regression",), **TINY)

@@ -191,8 +191,13 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
     free = {"dropout"}
-    for phase in _phases(model, config):
+    retrained = _phases(model, config)
+    for phase in retrained:
         free.add(f"{phase}_pool")
+    if retrained == _phases(model, config.with_changes(phases=None)):
+        # convolutions and adaptive pooling do not depend on the input side, so a network
+        # may move to a finer input; a kept branch would see drawings it never learned from
+        free.add("image_size")
     differ = sorted(k for k in mine if k not in free and mine[k] != theirs.get(k))
     if differ:
         raise InputError(f"the checkpoint's network differs from this run's in {differ}",
