@@ -1,10 +1,11 @@
-"""What limits the sketch -> parameters accuracy? Five measurements.
+"""What limits the sketch -> parameters accuracy? Six measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
     python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
+    python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
 
 * ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
   first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
@@ -22,6 +23,8 @@
   discrete parameter changed (jewelry: the decoration); a bound on the top-1 of any reader, and
   the shipped network's top-1 on those drawings, per band and per parameter range. Per-shape
   rows go to benchmarks/results/sketch2pm_lookalikes_R.jsonl.
+* ``confusions``: the shipped network (or ``--model``) on WORK/R/test_a: top-1 of each discrete
+  parameter per true value, and the most frequent (true, read as) pairs.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -314,6 +317,53 @@ def cmd_lookalikes(args) -> dict:
             "rows_file": f"sketch2pm_lookalikes_{args.ruleset}.jsonl"}
 
 
+CONFUSION_PAIRS = 12   # most frequent mistakes listed per discrete parameter
+
+
+def cmd_confusions(args) -> dict:
+    """Per-value top-1 and the most frequent confusions of each discrete parameter (its own
+    most probable value, so a rule set with several discrete parameters is read per parameter)."""
+    import collections
+
+    import torch
+
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.networks import discrete_probabilities
+    from shapefam.sketch2pm.suggest import load_network, shipped_models
+    from shapefam.sketch2pm.train import images_to_input
+
+    data = Path(args.work) / args.ruleset / "test_a"
+    ds = SketchDataset(data)
+    model = load_network(args.model or shipped_models()[args.ruleset]).eval()
+    size = model.meta["spec"].image_size
+    guess, truth = [], []
+    with torch.inference_mode():
+        for i in range(0, len(ds), 256):
+            b = ds.batch(np.arange(i, min(i + 256, len(ds))))
+            probs = discrete_probabilities(model(images_to_input(b["images"], size)))
+            guess.append(np.stack([p.numpy().argmax(1) for p in probs], 1))
+            truth.append(b["discrete"])
+    guess, truth = np.concatenate(guess), np.concatenate(truth)
+    out = {"ruleset": args.ruleset, "data": f"WORK/{args.ruleset}/test_a", "sketches": len(ds),
+           "model": str(args.model or "shipped"), "parameters": {}}
+    # a dataset without a described space (hand-made ones) names values by their index
+    params = ds.space.get("discrete") or [{"name": f"discrete_{r}", "values": [str(v) for v in range(n)]}
+                                          for r, n in enumerate(ds.discrete_sizes)]
+    for r, param in enumerate(params):
+        names = param["values"]
+        t, g = truth[:, r], guess[:, r]
+        per_value = {names[v]: {"sketches": int((t == v).sum()), "top1": float((g[t == v] == v).mean())}
+                     for v in range(len(names)) if (t == v).any()}
+        pairs = collections.Counter((names[a], names[b]) for a, b in zip(t, g) if a != b)
+        out["parameters"][param["name"]] = {
+            "top1": float((t == g).mean()), "per_value": per_value,
+            "confusions": [{"true": a, "read_as": b, "sketches": n}
+                           for (a, b), n in pairs.most_common(CONFUSION_PAIRS)]}
+        worst = sorted(per_value.items(), key=lambda kv: kv[1]["top1"])[:5]
+        print(param["name"], {k: round(v["top1"], 2) for k, v in worst})
+    return out
+
+
 def _pct(v) -> str:
     return f"{100 * v:.1f}%"
 
@@ -380,6 +430,18 @@ def markdown(res: dict) -> str:
                 f"{_pct(b['top1'])} ({b['from']:.3g}-{b['to']:.3g}, {b['shapes']} shapes)"
                 for b in qs) + " |")
         lines.append("")
+    for r, d in res.get("confusions", {}).items():
+        lines += [f"## Which classes are confused? {r} (`confusions`)", "",
+                  f"Network: {d['model']}; {d['sketches']} sketches of test (a) (`{d['data']}`). "
+                  "Each discrete parameter read as its own most probable value.", ""]
+        for name, p in d["parameters"].items():
+            lines += [f"`{name}`: top-1 {_pct(p['top1'])}. Per true value, lowest first:", "",
+                      "| value | sketches | top-1 |", "|---|---|---|"]
+            lines += [f"| {v} | {x['sketches']} | {_pct(x['top1'])} |" for v, x in
+                      sorted(p["per_value"].items(), key=lambda kv: kv[1]["top1"])]
+            lines += ["", "Most frequent mistakes:", "", "| true | read as | sketches |", "|---|---|---|"]
+            lines += [f"| {c['true']} | {c['read_as']} | {c['sketches']} |" for c in p["confusions"]]
+            lines.append("")
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -412,14 +474,18 @@ def main(argv=None) -> None:
     p.add_argument("--shapes", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_lookalikes, key="lookalikes")
+    p = sub.add_parser("confusions")
+    p.add_argument("--ruleset", default="trees")
+    p.add_argument("--model", default=None, help="a network checkpoint (default: the shipped one)")
+    p.set_defaults(func=cmd_confusions, key="confusions")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    if args.key == "lookalikes":   # one entry per rule set
-        results.setdefault("lookalikes", {})[args.ruleset] = args.func(args)
+    if args.key in ("lookalikes", "confusions"):   # one entry per rule set
+        results.setdefault(args.key, {})[args.ruleset] = args.func(args)
     else:
         results[args.key] = args.func(args)
     _save(results)

@@ -52,3 +52,29 @@ def test_lookalikes_runs_the_shipped_network_and_writes_its_section(bench, tmp_p
 def test_lookalikes_refuses_an_unknown_parameter(bench):
     with pytest.raises(SystemExit, match="--swap must be one of"):
         bench.cmd_lookalikes(argparse.Namespace(ruleset="jewelry", swap="colour", shapes=1, seed=0))
+
+
+def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, toy_data, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.train import train
+
+    run = train(TrainConfig.fast(ruleset="toy", image_size=32, hidden=(16,), batch_size=16,
+                                 num_threads=1, epochs=1), toy_data, tmp_path / "run")
+    (tmp_path / "work" / "toy").mkdir(parents=True)
+    (tmp_path / "work" / "toy" / "test_a").symlink_to(toy_data)
+    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint))
+    res = bench.cmd_confusions(args)
+    ds = SketchDataset(toy_data)
+    assert res["sketches"] == len(ds) and len(res["parameters"]) == len(ds.discrete_sizes)
+    for r, p in enumerate(res["parameters"].values()):
+        truth = ds.batch(np.arange(len(ds)))["discrete"][:, r]
+        assert sum(v["sketches"] for v in p["per_value"].values()) == len(ds)
+        # the per-value accuracies, weighted by their counts, give the overall top-1
+        assert np.isclose(sum(v["sketches"] * v["top1"] for v in p["per_value"].values()) / len(ds), p["top1"])
+        mistakes = round((1 - p["top1"]) * len(ds))
+        assert sum(c["sketches"] for c in p["confusions"]) <= mistakes
+        assert all(c["true"] != c["read_as"] for c in p["confusions"])
+        assert len(p["per_value"]) == len(np.unique(truth))
+    text = bench.markdown({"confusions": {"toy": res}})
+    assert "Which classes are confused? toy" in text and "Most frequent mistakes" in text
