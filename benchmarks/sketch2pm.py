@@ -53,9 +53,10 @@ DATA_COMMANDS = {
                 "beside another job; the kept regression branch learned from the first 12000 "
                 "shapes of the same seeds)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 --variants 1 "
-              "--human-shapes 150 --workers 2   (21.4 min on both cores; the kept regression "
-              "branch learned from `--shapes 6000 --variants 2`, 11.2 min, one worker: the first "
-              "6000 shapes of the same seeds, each drawn once more as a half or thinned variant)"],
+              "--human-shapes 150 --workers 2   (21.4 min on both cores; the network both branches "
+              "were fine-tuned from learned from `--shapes 6000 --variants 2`, 11.2 min, one "
+              "worker: the first 6000 shapes of the same seeds, each drawn once more as a half "
+              "or thinned variant)"],
 }
 TARGETS = {"a_top1": 0.97, "a_regression_error": 0.015, "b_top3": 0.90}
 
