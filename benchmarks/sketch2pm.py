@@ -995,7 +995,9 @@ def main(argv=None) -> None:
                    help="train on the drawings as they are (no affine, stroke or gap jitter)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
-    p.add_argument("--size", type=int, default=MODEL_SIZE, help="network input side (64 or 96)")
+    p.add_argument("--size", type=int, default=MODEL_SIZE,
+                   help="network input side in pixels (the data folder at that size: generated, "
+                        "or a resampled copy PART_SIZE)")
     p.set_defaults(func=cmd_train)
     p = sub.add_parser("ship")
     p.add_argument("--ruleset", required=True, choices=RULESETS)
