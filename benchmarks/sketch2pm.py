@@ -53,8 +53,8 @@ DATA_COMMANDS = {
                 "beside another job; the kept regression branch learned from the first 12000 "
                 "shapes of the same seeds)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 --variants 1 "
-              "--human-shapes 150 --workers 2   (21.4 min on both cores; the network both branches "
-              "were fine-tuned from learned from `--shapes 6000 --variants 2`, 11.2 min, one "
+              "--human-shapes 150 --workers 2   (21.4 min on both cores; both branches were "
+              "fine-tuned from a network trained on `--shapes 6000 --variants 2`, 11.2 min, one "
               "worker: the first 6000 shapes of the same seeds, each drawn once more as a half "
               "or thinned variant)"],
 }
