@@ -24,7 +24,8 @@
   the shipped network's top-1 on those drawings, per band and per parameter range. Per-shape
   rows go to benchmarks/results/sketch2pm_lookalikes_R.jsonl.
 * ``confusions``: the shipped network (or ``--model``) on WORK/R/test_a: top-1 of each discrete
-  parameter per true value, and the most frequent (true, read as) pairs.
+  parameter per true value, and the most frequent (true, read as) pairs; with ``--redraw N``,
+  how much ink tells each of N mistaken shapes from the same shape with the values read.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -318,6 +319,34 @@ def cmd_lookalikes(args) -> dict:
 
 
 CONFUSION_PAIRS = 12   # most frequent mistakes listed per discrete parameter
+REDRAW_INK = (5, 20, 50, 100)   # differing-ink thresholds (px) reported for redrawn mistakes
+
+
+def _redraw_mistakes(ds, guess, truth, size: int, limit: int) -> dict:
+    """Is a mistake readable at all? Each mistaken sketch's shape (its provenance parameters)
+    is drawn again as the training sketches are, once as it is and once with the discrete
+    values the network read; the differing ink between the two drawings says how much a
+    reader had to tell them apart by. Mistakes are taken in row order, up to ``limit``."""
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.fit import SketchDrawer
+
+    rs = get_ruleset(ds.ruleset)
+    params = rs.space.discrete
+    drawer = SketchDrawer(rs, size)
+    valid = {tuple(c[d.name] for d in params) for c in rs.space.combinations()}
+    ink = []
+    for row in np.nonzero((guess != truth).any(1))[0][:limit]:
+        p = ds.provenance(int(row))["params"]
+        q = dict(p, **{d.name: d.values[guess[row, r]] for r, d in enumerate(params)})
+        if tuple(q[d.name] for d in params) not in valid:
+            ink.append(None)    # an invalid combination the network should not have read
+            continue
+        own, read = drawer.draw(p, views=[0])[0], drawer.draw(q, views=[0])[0]
+        ink.append(None if own is None else _differing_ink(own, read))
+    d = np.array([v for v in ink if v is not None])
+    return {"mistakes": int((guess != truth).any(1).sum()), "redrawn": len(ink), "drawn": int(d.size),
+            "below": {str(t): float((d < t).mean()) if d.size else None for t in REDRAW_INK},
+            "median_ink": float(np.median(d)) if d.size else None}
 
 
 def cmd_confusions(args) -> dict:
@@ -345,7 +374,9 @@ def cmd_confusions(args) -> dict:
             truth.append(b["discrete"])
     guess, truth = np.concatenate(guess), np.concatenate(truth)
     out = {"ruleset": args.ruleset, "data": f"WORK/{args.ruleset}/test_a", "sketches": len(ds),
-           "model": str(args.model or "shipped"), "parameters": {}}
+           "model": str(args.model or "shipped"), "image_size": size, "parameters": {}}
+    if args.redraw:
+        out["redrawn"] = _redraw_mistakes(ds, guess, truth, size, args.redraw)
     # a dataset without a described space (hand-made ones) names values by their index
     params = ds.space.get("discrete") or [{"name": f"discrete_{r}", "values": [str(v) for v in range(n)]}
                                           for r, n in enumerate(ds.discrete_sizes)]
@@ -442,6 +473,13 @@ def markdown(res: dict) -> str:
             lines += ["", "Most frequent mistakes:", "", "| true | read as | sketches |", "|---|---|---|"]
             lines += [f"| {c['true']} | {c['read_as']} | {c['sketches']} |" for c in p["confusions"]]
             lines.append("")
+        if "redrawn" in d:
+            m = d["redrawn"]
+            lines += [f"Readable mistakes? {m['drawn']} of the {m['mistakes']} mistaken sketches' shapes "
+                      f"drawn again ({d.get('image_size', '?')} px, first view) as they are and with the "
+                      "discrete values read; share whose two drawings differ in fewer than t ink "
+                      "pixels (median " + f"{m['median_ink']:.0f} px): "
+                      + ", ".join(f"t = {t}: {_pct(v)}" for t, v in m["below"].items()) + ".", ""]
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -477,6 +515,8 @@ def main(argv=None) -> None:
     p = sub.add_parser("confusions")
     p.add_argument("--ruleset", default="trees")
     p.add_argument("--model", default=None, help="a network checkpoint (default: the shipped one)")
+    p.add_argument("--redraw", type=int, default=0, metavar="N",
+                   help="redraw up to N mistaken shapes with the class read: how much ink tells them apart")
     p.set_defaults(func=cmd_confusions, key="confusions")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)

@@ -63,7 +63,8 @@ def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, 
                                  num_threads=1, epochs=1), toy_data, tmp_path / "run")
     (tmp_path / "work" / "toy").mkdir(parents=True)
     (tmp_path / "work" / "toy" / "test_a").symlink_to(toy_data)
-    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint))
+    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint),
+                              redraw=0)
     res = bench.cmd_confusions(args)
     ds = SketchDataset(toy_data)
     assert res["sketches"] == len(ds) and len(res["parameters"]) == len(ds.discrete_sizes)
@@ -78,3 +79,25 @@ def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, 
         assert len(p["per_value"]) == len(np.unique(truth))
     text = bench.markdown({"confusions": {"toy": res}})
     assert "Which classes are confused? toy" in text and "Most frequent mistakes" in text
+
+
+def test_redrawn_mistakes_measure_ink_between_the_shape_and_the_class_read(bench, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.evaluate import DatasetPlan, generate_datasets
+
+    generate_datasets("trees", tmp_path, DatasetPlan(shapes=8, human_shapes=0, variants=1, image_size=48,
+                                                     shard_size=4), parts=("train",))
+    ds = SketchDataset(tmp_path / "train")
+    truth = ds.batch(np.arange(len(ds)))["discrete"]
+    guess = truth.copy()
+    families = ds.discrete_sizes[0]
+    guess[1, 0] = (truth[1, 0] + families // 2) % families   # one mistake: another family
+    res = bench._redraw_mistakes(ds, guess, truth, 48, limit=10)
+    assert res["mistakes"] == 1 and res["redrawn"] == 1 and res["drawn"] == 1
+    # another family draws another tree: some ink differs, so it is not below every threshold
+    assert res["median_ink"] > 0 and list(res["below"].values())[0] == 0.0
+    # without mistakes nothing is redrawn
+    assert bench._redraw_mistakes(ds, truth, truth, 48, limit=10)["redrawn"] == 0
+    text = bench.markdown({"confusions": {"trees": {"model": "m", "sketches": len(ds), "data": "d",
+                                                     "image_size": 48, "parameters": {}, "redrawn": res}}})
+    assert "Readable mistakes? 1 of the 1" in text
