@@ -473,7 +473,7 @@ def markdown(res: dict) -> str:
             lines += ["", "Most frequent mistakes:", "", "| true | read as | sketches |", "|---|---|---|"]
             lines += [f"| {c['true']} | {c['read_as']} | {c['sketches']} |" for c in p["confusions"]]
             lines.append("")
-        if "redrawn" in d:
+        if d.get("redrawn", {}).get("drawn"):   # none drawn: nothing to say
             m = d["redrawn"]
             lines += [f"Readable mistakes? {m['drawn']} of the {m['mistakes']} mistaken sketches' shapes "
                       f"drawn again ({d.get('image_size', '?')} px, first view) as they are and with the "
