@@ -246,14 +246,14 @@ def cmd_lookalikes(args) -> dict:
     network reads the original drawing; its top-1 is reported per band of differing ink."""
     from shapefam.procedural import get_ruleset
     from shapefam.sketch2pm.fit import SketchDrawer
-    from shapefam.sketch2pm.suggest import Suggester
+    from shapefam.sketch2pm.suggest import Suggester, valid_combinations
 
     rs = get_ruleset(args.ruleset)
     space = rs.space
     names = [p.name for p in space.discrete]
     if args.swap not in names:
         raise SystemExit(f"--swap must be one of {names}, got {args.swap!r}")
-    valid = [tuple(c[n] for n in names) for c in space.combinations()]
+    valid = [tuple(c[n] for n in names) for c in valid_combinations(rs)]
     sug = Suggester.load(args.ruleset)
     drawer = SketchDrawer(rs, sug.predictor.spec.image_size)
     rng = np.random.default_rng(args.seed)
@@ -329,11 +329,12 @@ def _redraw_mistakes(ds, guess, truth, size: int, limit: int) -> dict:
     reader had to tell them apart by. Mistakes are taken in row order, up to ``limit``."""
     from shapefam.procedural import get_ruleset
     from shapefam.sketch2pm.fit import SketchDrawer
+    from shapefam.sketch2pm.suggest import valid_combinations
 
     rs = get_ruleset(ds.ruleset)
     params = rs.space.discrete
     drawer = SketchDrawer(rs, size)
-    valid = {tuple(c[d.name] for d in params) for c in rs.space.combinations()}
+    valid = {tuple(c[d.name] for d in params) for c in valid_combinations(rs)}
     ink = []
     for row in np.nonzero((guess != truth).any(1))[0][:limit]:
         p = ds.provenance(int(row))["params"]
