@@ -129,6 +129,9 @@ def train_config(args):
                             seed=args.seed, lr_classification=args.lr_classification,
                             lr_regression=args.lr_regression, batch_size=args.batch_size,
                             val_fraction=args.val_fraction,
+                            select_classification_by=getattr(args, "select_classification_by",
+                                                             "loss"),
+                            regression_image_size=getattr(args, "regression_size", None),
                             regression_dropout=args.regression_dropout,
                             regression_pool=args.regression_pool,
                             classification_pool=args.classification_pool,
@@ -328,6 +331,9 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "",
         f"* **Network**: {arch.replace('_', '-')} ({'thesis Fig. 2.1: separate regression and classification sub-networks' if arch == 'two_branch' else 'one shared trunk'}), "
         f"`{cfg['backbone']}` backbone, {ck['spec']['image_size']} x {ck['spec']['image_size']} input, "
+        + (f"read by the regression branch reduced to {ck['spec']['regression_image_size']} x "
+           f"{ck['spec']['regression_image_size']} (area averaging), "
+           if ck["spec"].get("regression_image_size") else "")
         + _grid_note(ck["spec"])
         + (metrics["kept_pretraining"] if "kept_pretraining" in metrics
            else pretraining_note(cfg.get("pretrain_path"))
@@ -346,7 +352,10 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "* **Command**: data: " + "; ".join(f"`{c}`" for c in DATA_COMMANDS[ruleset])
         + f"; then `python benchmarks/sketch2pm.py --work WORK data --ruleset {ruleset} "
         f"--resample-only` (64 px copies); training: `python benchmarks/sketch2pm.py --work WORK "
-        f"train --ruleset {ruleset} --arch {arch} --size {ck['spec']['image_size']} --epochs "
+        f"train --ruleset {ruleset} --arch {arch} --size {ck['spec']['image_size']}"
+        + (f" --regression-size {ck['spec']['regression_image_size']}"
+           if ck['spec'].get('regression_image_size') else "")
+        + " --epochs "
         f"{cfg['epochs']} --patience {cfg['patience']} --batch-size {cfg['batch_size']} "
         f"--val-fraction {cfg['val_fraction']} --lr-classification {cfg['lr_classification']} "
         f"--lr-regression {cfg['lr_regression']}"
@@ -356,6 +365,8 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + (f" --classification-pool {cfg['classification_pool']}"
            if cfg.get("classification_pool") else "")
         + (" --schedule constant" if cfg.get("schedule") == "constant" else "")
+        + (" --select-classification-by top1"
+           if cfg.get("select_classification_by") == "top1" else "")
         + ("" if cfg.get("augment", True) else " --no-augment")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
@@ -490,6 +501,8 @@ def cmd_eval(args) -> None:
                 combos, _ = rank_combinations([q.numpy() for q in discrete_probabilities(o)], table, 3)
                 res[p] = evaluate_predictions(combos, o.continuous.numpy(), b, visible=visible)
             res["input_px"] = model.spec.image_size
+            if getattr(model.spec, "regression_image_size", None):
+                res["regression_px"] = model.spec.regression_image_size
             res["train_sketches"] = trained_on.get(name)
             if name == "two-branch CNN (ours, shipped)":
                 out["_per_parameter"] = per_parameter_errors(rs, model, test_sets(model.spec.image_size),
@@ -908,7 +921,10 @@ def markdown(results: dict) -> str:
             if res.get("carried_over"):
                 name += (" (measured by an earlier eval run, on the test sets of that time; "
                          "its run is not in WORK)")
-            lines.append(f"| {name} | {res.get('input_px', '-')} | {res.get('train_sketches') or '-'} | "
+            px = res.get("input_px", "-")
+            if res.get("regression_px"):
+                px = f"{px} (regression {res['regression_px']})"
+            lines.append(f"| {name} | {px} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
                          f"{_regr(a)} | {_fmt(b.get('top1'))} | "
                          f"{_fmt(b.get('top3'))} | {_regr(b)} |")
@@ -980,6 +996,12 @@ def main(argv=None) -> None:
     p.add_argument("--lr-regression", type=float, default=3e-3)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--val-fraction", type=float, default=0.1)
+    p.add_argument("--select-classification-by", default="loss", choices=("loss", "top1"),
+                   help="validation figure that picks the classifier's best epoch")
+    p.add_argument("--regression-size", type=int,
+                   help="side the regression branch reads (default: --size); e.g. --size 128 "
+                        "--regression-size 96 --phases classification keeps a 96 px regression "
+                        "branch beside a new 128 px classifier")
     p.add_argument("--pretrain-path", help="TU-Berlin backbone (shapefam train tu-berlin); default: none")
     p.add_argument("--regression-dropout", type=float, default=0.0)
     p.add_argument("--regression-pool", type=int,

@@ -89,3 +89,29 @@ def test_alexnet_backbone_matches_appendix_b():
     with torch.no_grad():
         feat = b.features(torch.rand(1, 1, 227, 227))
     assert feat.shape == (1, 256, 6, 6)
+
+
+def test_regression_image_size_feeds_the_regression_trunk_a_reduced_copy():
+    spec = ModelSpec("two_branch", "compact", 2, (3,), 64, hidden=(8,), regression_image_size=48)
+    net = build_model(spec).eval()
+    assert spec.branch_image_size("regression") == 48 and spec.branch_image_size("classification") == 64
+    x = torch.rand(2, 1, 64, 64)
+    seen = []
+    net.regression_trunk.register_forward_pre_hook(lambda m, args: seen.append(args[0].shape))
+    with torch.no_grad():
+        out = net(x)
+        reduced = torch.nn.functional.interpolate(x, size=(48, 48), mode="area")
+        expect = net.heads.continuous(net.regression_trunk(reduced))
+    assert seen[0] == (2, 1, 48, 48)
+    assert torch.allclose(out.continuous, expect)
+    # the classification branch reads the drawing as it is
+    with torch.no_grad():
+        assert torch.allclose(out.discrete[0], net.heads.discrete(net.classification_trunk(x))[0])
+    assert ModelSpec.from_dict(spec.to_dict()) == spec
+    old = {k: v for k, v in spec.to_dict().items() if k != "regression_image_size"}
+    assert ModelSpec.from_dict(old).regression_image_size is None   # checkpoints from before
+    for bad in (16, 96):
+        with pytest.raises(InputError, match="regression_image_size"):
+            build_model(ModelSpec("two_branch", "compact", 2, (3,), 64, regression_image_size=bad))
+    with pytest.raises(InputError, match="regression_image_size"):
+        build_model(ModelSpec("shared", "compact", 2, (3,), 64, regression_image_size=48))

@@ -176,3 +176,38 @@ def test_retrain_options_are_checked(toy_data, tmp_path):
                               init_checkpoint=str(first.best_checkpoint), **TINY)
     with pytest.raises(InputError, match="no \\['regression'\\] phase"):
         train(shared, toy_data, tmp_path / "shared")
+
+
+def test_a_finer_classifier_may_sit_beside_the_kept_regression_branch(toy_data, tmp_path):
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    finer = {**TINY, "image_size": 40}
+    cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                           phases=("classification",), regression_image_size=32, **finer)
+    run = train(cfg, toy_data, tmp_path / "finer")
+    after = load(run.best_checkpoint)
+    spec = after.meta["spec"]
+    assert (spec.image_size, spec.branch_image_size("regression")) == (40, 32)
+    kept = load(first.best_checkpoint).regression_trunk.state_dict()
+    assert all(torch.equal(v, after.regression_trunk.state_dict()[k]) for k, v in kept.items())
+    # the kept branch must read the side it learned from
+    wrong = cfg.with_changes(regression_image_size=36)
+    with pytest.raises(InputError, match="regression_image_size"):
+        train(wrong, toy_data, tmp_path / "wrong")
+    # and a run from the mixed network that keeps its classifier must keep its input side
+    back = TrainConfig.fast(epochs=1, init_checkpoint=str(run.best_checkpoint),
+                            phases=("regression",), **TINY)
+    with pytest.raises(InputError, match="image_size"):
+        train(back, toy_data, tmp_path / "back")
+
+
+def test_classifier_epoch_may_be_chosen_by_top1(toy_data, tmp_path):
+    run = train(TrainConfig.fast(epochs=3, patience=3, select_classification_by="top1",
+                                 phases=("classification",), **TINY), toy_data, tmp_path / "t1")
+    cls = [e for e in run.epochs if e["phase"] == "classification"]
+    assert {e["monitor"] for e in cls} == {"val_top1"}
+    best = max(e["val_top1"] for e in cls)
+    first_best = next(i for i, e in enumerate(cls) if e["val_top1"] == best)
+    assert [e["improved"] for e in cls][first_best] is True
+    assert not any(e["improved"] for e in cls[first_best + 1:])
+    with pytest.raises(InputError, match="select_classification_by"):
+        TrainConfig.fast(select_classification_by="accuracy", **TINY)

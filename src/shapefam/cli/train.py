@@ -27,6 +27,9 @@ def register(subparsers) -> None:
     p.add_argument("--epochs", type=int, help="epochs per phase")
     p.add_argument("--batch-size", type=int)
     p.add_argument("--image-size", type=int, help="network input side (default per backbone)")
+    p.add_argument("--regression-image-size", type=int, metavar="PX",
+                   help="side the regression branch reads (an area-reduced copy of the input; "
+                        "default: the input side)")
     p.add_argument("--backbone", default="compact",
                    choices=("compact", "alexnet", "efficientnet_lite0"))
     p.add_argument("--arch", default="two_branch", choices=("two_branch", "shared"))
@@ -49,6 +52,8 @@ def register(subparsers) -> None:
                    help="train only these phases (e.g. --phases regression with --init-from)")
     p.add_argument("--val-fraction", type=float, help="share of the shapes held out for validation")
     p.add_argument("--patience", type=int)
+    p.add_argument("--select-classification-by", choices=("loss", "top1"),
+                   help="validation figure that picks the classifier's best epoch (default loss)")
     p.add_argument("--max-train-rows", type=int, help="cap the number of training sketches")
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None)
     p.add_argument("--schedule", choices=("onecycle", "constant"),
@@ -85,6 +90,8 @@ def run_sketch2pm(args) -> int:
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
                        ("augment", args.augment), ("schedule", args.schedule),
                        ("val_fraction", args.val_fraction),
+                       ("select_classification_by", args.select_classification_by),
+                       ("regression_image_size", args.regression_image_size),
                        ("regression_dropout", args.regression_dropout),
                        ("regression_pool", args.regression_pool),
                        ("classification_pool", args.classification_pool),

@@ -9,6 +9,7 @@ from shapefam.sketch2pm.augment import AugmentConfig
 
 PRETRAIN_CHOICES = ("none", "imagenet", "tu-berlin")
 PHASE_CHOICES = ("classification", "regression", "joint")
+SELECT_CHOICES = ("loss", "top1")
 
 
 def _is_grid(value) -> bool:
@@ -37,6 +38,7 @@ class TrainConfig:
     pretrain: str = "none"               # "none" | "imagenet" | "tu-berlin"
     pretrain_path: str | None = None     # backbone checkpoint for pretrain="tu-berlin"
     image_size: int | None = None        # None: the backbone's default
+    regression_image_size: int | None = None  # the regression trunk's side; None: image_size
     hidden: tuple[int, ...] | None = None  # fully connected widths; None: the backbone's default
     dropout: float = 0.5
     regression_dropout: float | None = None  # the regression trunk's dropout; None: ``dropout``
@@ -51,6 +53,11 @@ class TrainConfig:
     epochs: int = 10
     batch_size: int = 64
     patience: int = 3
+    # which validation figure picks the classification phase's best epoch (and its early
+    # stop): "loss" (the log loss of Eq. 2.5) or "top1" (joint top-1 accuracy). Late in a
+    # one-cycle schedule the loss can stall while top-1 still rises (containers at 128 px:
+    # loss best at epoch 3 with 96.8 % top-1, 97.3 % at epoch 6).
+    select_classification_by: str = "loss"
     val_fraction: float = 0.2
     max_train_rows: int | None = None    # cap the training rows (CPU budget); None: all
     seed: int = 0
@@ -69,6 +76,8 @@ class TrainConfig:
             (self.epochs >= 1, "epochs", ">= 1"),
             (self.batch_size >= 1, "batch_size", ">= 1"),
             (self.patience >= 1, "patience", ">= 1"),
+            (self.select_classification_by in SELECT_CHOICES, "select_classification_by",
+             f"one of {SELECT_CHOICES}"),
             (0.0 <= self.val_fraction < 1.0, "val_fraction", "in [0, 1)"),
             (0.0 <= self.dropout < 1.0, "dropout", "in [0, 1)"),
             (self.regression_dropout is None or 0.0 <= self.regression_dropout < 1.0,
@@ -81,6 +90,8 @@ class TrainConfig:
              "init_checkpoint", "set when the classification phase is skipped (the regression "
              "branch starts from a trained classifier)"),
             (self.image_size is None or self.image_size >= 32, "image_size", ">= 32"),
+            (self.regression_image_size is None or self.regression_image_size >= 32,
+             "regression_image_size", "None or >= 32"),
             (self.pretrain != "tu-berlin" or bool(self.pretrain_path), "pretrain_path",
              "set when pretrain is tu-berlin"),
         ]

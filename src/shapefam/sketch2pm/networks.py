@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 from typing import NamedTuple
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from shapefam.errors import InputError
@@ -184,6 +185,16 @@ class ModelSpec:
     # keeps where the strokes are, which proportions depend on
     regression_pool: int | None = None
     classification_pool: int | None = None
+    # side of the drawing the regression trunk reads (None: image_size). The input is always
+    # image_size; a smaller regression side is an area-downsampled copy, so a fine classifier
+    # can sit beside a coarser regression branch trained on coarser drawings
+    regression_image_size: int | None = None
+
+    def branch_image_size(self, branch: str) -> int:
+        """The input side one branch ("regression" or "classification") reads."""
+        if branch == "regression" and self.regression_image_size is not None:
+            return int(self.regression_image_size)
+        return int(self.image_size)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -246,10 +257,18 @@ class TwoBranchNet(nn.Module):
         cont = x.new_zeros((x.shape[0], 0))
         disc: list[torch.Tensor] = []
         if "regression" in branches and self.regression_trunk is not None:
-            cont = self.heads.continuous(self.regression_trunk(x))
+            cont = self.heads.continuous(self.regression_trunk(self._regression_input(x)))
         if "classification" in branches and self.classification_trunk is not None:
             disc = self.heads.discrete(self.classification_trunk(x))
         return ModelOutput(cont, disc)
+
+    def _regression_input(self, x: torch.Tensor) -> torch.Tensor:
+        side = self.spec.regression_image_size
+        if side is None or x.shape[-1] == side:
+            return x
+        # area averaging: on the containers test set a 96 px network reads 128 px drawings
+        # reduced this way as well as its own 96 px drawings (regression 13.15 % vs 13.16 %)
+        return F.interpolate(x, size=(side, side), mode="area")
 
     def branch_parameters(self, branch: str) -> list[nn.Parameter]:
         """Trainable parameters of one branch (trunk + its head layer)."""
@@ -274,7 +293,7 @@ class SharedTrunkNet(nn.Module):
 
     def __init__(self, spec: ModelSpec):
         super().__init__()
-        for name in ("regression_pool", "classification_pool"):
+        for name in ("regression_pool", "classification_pool", "regression_image_size"):
             if getattr(spec, name) is not None:
                 raise InputError(f"{name} is a setting of the two-branch network (the shared "
                                  "trunk has one backbone for both outputs)", field=name)
@@ -307,6 +326,10 @@ def build_model(spec: ModelSpec) -> nn.Module:
         raise InputError("num_continuous must be >= 0 and every discrete size >= 1")
     if spec.num_continuous == 0 and not spec.discrete_sizes:
         raise InputError("a model needs continuous or discrete parameters")
+    side = spec.regression_image_size
+    if side is not None and not 32 <= side <= spec.image_size:
+        raise InputError(f"must be between 32 and image_size ({spec.image_size}), got {side!r}",
+                         field="regression_image_size")
     return ARCHITECTURES[spec.architecture](spec)
 
 

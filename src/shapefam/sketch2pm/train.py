@@ -113,7 +113,8 @@ def model_spec(config: TrainConfig, num_continuous: int, discrete_sizes) -> Mode
     size = config.image_size or BACKBONES[config.backbone].default_image_size
     return ModelSpec(config.architecture, config.backbone, int(num_continuous),
                      tuple(int(n) for n in discrete_sizes), int(size), config.hidden, config.dropout,
-                     config.regression_pool, config.classification_pool)
+                     config.regression_pool, config.classification_pool,
+                     config.regression_image_size)
 
 
 def apply_pretraining(model: nn.Module, config: TrainConfig) -> None:
@@ -178,6 +179,13 @@ def _phases(model: nn.Module, config: TrainConfig) -> list[str]:
     return [p for p in phases if p in config.phases]
 
 
+def _kept_branches(model: nn.Module, retrained: list[str]) -> list[str]:
+    """The branches of ``model`` that a run of these phases leaves as the init checkpoint had
+    them (a shared trunk trains as one, so nothing is kept)."""
+    existing = _phases(model, TrainConfig())
+    return [b for b in existing if b != "joint" and b not in retrained]
+
+
 def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig) -> None:
     """Start from a trained network's weights (a run checkpoint or a shipped, compressed one).
 
@@ -190,15 +198,18 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     init = load_network(config.init_checkpoint)
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
-    free = {"dropout"}
+    # convolutions and adaptive pooling do not depend on the input side, so a retrained
+    # branch may read another side; a kept branch must read the side it learned from
+    free = {"dropout", "image_size", "regression_image_size"}
     retrained = _phases(model, config)
     for phase in retrained:
         free.add(f"{phase}_pool")
-    if retrained == _phases(model, config.with_changes(phases=None)):
-        # convolutions and adaptive pooling do not depend on the input side, so a network
-        # may move to a finer input; a kept branch would see drawings it never learned from
-        free.add("image_size")
     differ = sorted(k for k in mine if k not in free and mine[k] != theirs.get(k))
+    their_spec = init.meta["spec"]
+    for branch in _kept_branches(model, retrained):
+        if spec.branch_image_size(branch) != their_spec.branch_image_size(branch):
+            differ.append("image_size" if branch == "classification" or
+                          spec.regression_image_size is None else "regression_image_size")
     if differ:
         raise InputError(f"the checkpoint's network differs from this run's in {differ}",
                          path=config.init_checkpoint, field="init_checkpoint")
@@ -359,6 +370,8 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
     while state["phase_index"] < len(phases):
         phase = phases[state["phase_index"]]
         branches, monitor = PHASES[phase]
+        if phase == "classification" and config.select_classification_by == "top1":
+            monitor = "val_top1"
         if phase == "regression" and state["epoch"] == 0:
             model.init_regression_from_classification()
         branch = "classification" if phase == "classification" else "regression"
@@ -374,6 +387,8 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
             record = _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt,
                                   sched, gen, steps, progress, state["epoch"])
             value = record.get(monitor, record.get("train_loss"))
+            if monitor == "val_top1" and monitor in record:
+                value = -value  # higher is better; state["best"] keeps "lower is better"
             improved = value < state["best"]
             if improved:
                 state["best"], state["bad"] = value, 0
