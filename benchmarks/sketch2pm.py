@@ -210,7 +210,7 @@ def cmd_ship(args) -> None:
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
-            metrics["kept_pretraining"] = found.group(1)
+            metrics["kept_pretraining"] = _pretraining_words(found.group(1))
     ev = {}
     for part in ("test_a", "test_b"):
         data = data_dir(w, part, args.size)
@@ -310,6 +310,14 @@ def _training_settings(cfg: dict) -> str:
             f"up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}"
             + (f"; the kept {' and '.join(kept)} branch: as trained for the previous network"
                if kept else "") + "), ")
+
+
+def _pretraining_words(network_line: str) -> str:
+    """A card's network line after its input side, without the notes this card writes anew
+    (the regression branch's side, the output grids)."""
+    text = re.sub(r"^read by the regression branch reduced to \d+ x \d+ \(area averaging\), ", "",
+                  network_line)
+    return re.sub(r"^backbone output pooled to .*? \(classification branch\), ", "", text)
 
 
 def _grid_note(spec: dict) -> str:

@@ -62,3 +62,15 @@ def test_train_options_reach_the_training_config(bench):
     cfg = bench.train_config(args)
     assert cfg.schedule == "constant" and cfg.augment is False
     assert cfg.phases == ("classification",) and cfg.init_checkpoint == "prev.pt"
+    assert cfg.select_classification_by == "loss" and cfg.regression_image_size is None
+    args.select_classification_by, args.regression_size = "top1", 96
+    cfg = bench.train_config(args)
+    assert cfg.select_classification_by == "top1" and cfg.regression_image_size == 96
+
+
+def test_kept_pretraining_leaves_out_the_notes_a_card_writes_anew(bench):
+    line = ("read by the regression branch reduced to 96 x 96 (area averaging), backbone output "
+            "pooled to 3 x 3 (regression branch) and 2 x 2 (classification branch), backbone "
+            "pre-trained on TU-Berlin sketch classification (8.4 min)")
+    assert bench._pretraining_words(line) == "backbone pre-trained on TU-Berlin sketch classification (8.4 min)"
+    assert bench._pretraining_words("pre-training: none") == "pre-training: none"
