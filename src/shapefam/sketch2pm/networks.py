@@ -336,3 +336,52 @@ def build_model(spec: ModelSpec) -> nn.Module:
 def discrete_probabilities(output: ModelOutput) -> list[torch.Tensor]:
     """Softmax (Eq. 2.3) of each discrete parameter's logits: R tensors (B, n_r)."""
     return [torch.softmax(z, dim=1) for z in output.discrete]
+
+
+class ClassifierEnsemble(nn.Module):
+    """Trained networks of one rule set read together: the discrete probabilities are the mean
+    of every member's (each member reads the input area-reduced to its own side), the
+    continuous parameters are the first member's.
+
+    A 128 px containers classifier beside the 96 px one: held-out top-1 97.1 % against 97.2 %
+    (128 px alone) and 95.9 % (96 px alone), and on TU-Berlin sketches within noise of the
+    96 px one where the 128 px one alone was worse (docs/sketch2pm.md). ``spec`` is the first
+    member's (the input side the ensemble reads); it is not trained as a whole.
+    """
+
+    def __init__(self, members: list[nn.Module]):
+        super().__init__()
+        if len(members) < 2:
+            raise InputError("an ensemble needs at least two networks", field="members")
+        first = members[0]
+        for i, m in enumerate(members[1:], 1):
+            if tuple(m.spec.discrete_sizes) != tuple(first.spec.discrete_sizes):
+                raise InputError(f"member {i} has other discrete parameters "
+                                 f"({m.spec.discrete_sizes} vs {first.spec.discrete_sizes})",
+                                 field="members")
+            if m.spec.image_size > first.spec.image_size:
+                raise InputError(f"member {i} reads {m.spec.image_size} px, more than the first "
+                                 f"member's {first.spec.image_size} px input", field="members")
+        self.members = nn.ModuleList(members)
+        self.spec = first.spec
+
+    @property
+    def classification_trunk(self):
+        return getattr(self.members[0], "classification_trunk", None)
+
+    def trunks(self) -> list[Trunk]:
+        return self.members[0].trunks()
+
+    def forward(self, x: torch.Tensor, branches=("regression", "classification")) -> ModelOutput:
+        out = self.members[0](x, branches)
+        if "classification" not in branches or not out.discrete:
+            return out
+        sums = [torch.softmax(z, dim=1) for z in out.discrete]
+        for m in self.members[1:]:
+            side = m.spec.image_size
+            xm = x if x.shape[-1] == side else F.interpolate(x, size=(side, side), mode="area")
+            for s, z in zip(sums, m(xm, ("classification",)).discrete):
+                s.add_(torch.softmax(z, dim=1))
+        # log of the mean probability: a softmax of it (discrete_probabilities) gives the mean
+        n = len(self.members)
+        return ModelOutput(out.continuous, [torch.log(s / n) for s in sums])

@@ -158,16 +158,74 @@ def compress_checkpoint(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
     return save_checkpoint(dst, out)
 
 
+ENSEMBLE_KIND = "sketch2pm-ensemble"
+
+
+def ensemble_checkpoint(members: list, dst: str | os.PathLike) -> Path:
+    """Bundle trained networks of one rule set into one file that :func:`load_network` reads
+    as a :class:`~shapefam.sketch2pm.networks.ClassifierEnsemble` (class probabilities
+    averaged, continuous parameters from the first). Members are compressed as in
+    :func:`compress_checkpoint` unless they already are."""
+    import tempfile
+
+    from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
+
+    packed = []
+    for src in members:
+        ck = load_checkpoint(src)
+        if ck.get("kind") == "sketch2pm":
+            with tempfile.TemporaryDirectory() as tmp:
+                ck = load_checkpoint(compress_checkpoint(src, Path(tmp) / "member.pt"))
+        if ck.get("kind") != COMPACT_KIND:
+            raise InputError("not a sketch2pm model checkpoint", path=src)
+        if packed:  # only the first member's regression is read: keep the others' classifiers
+            ck = dict(ck, spec=dict(ck["spec"], num_continuous=0, regression_pool=None,
+                                    regression_image_size=None),
+                      packed_state={k: v for k, v in ck["packed_state"].items()
+                                    if not k.startswith(("regression_trunk.", "heads.regression."))})
+        packed.append(ck)
+    first = packed[0]
+    for src, ck in zip(members[1:], packed[1:]):
+        if ck.get("ruleset") != first.get("ruleset") or ck.get("space") != first.get("space"):
+            raise InputError(f"trained for another rule set or parameter space than {members[0]}",
+                             path=src, field="ruleset")
+    out = {k: first.get(k) for k in ("spec", "config", "ruleset", "ruleset_version", "space")}
+    out.update(kind=ENSEMBLE_KIND, members=packed)
+    ensemble = save_checkpoint(dst, out)
+    _ensemble_from(load_checkpoint(ensemble), ensemble)  # fail here, not at the first sketch
+    return ensemble
+
+
+def _ensemble_from(ck: dict, path):
+    from shapefam.sketch2pm.networks import ClassifierEnsemble
+
+    try:
+        members = [_network_from_compressed(m, path) for m in ck["members"]]
+    except KeyError as exc:
+        raise InputError(f"damaged ensemble checkpoint (no {exc})", path=path) from exc
+    model = ClassifierEnsemble(members).eval()
+    model.meta = dict(members[0].meta, members=[m.meta for m in members])
+    return model
+
+
 def load_network(path: str | os.PathLike):
-    """A network from a sketch2pm checkpoint (:func:`shapefam.sketch2pm.train.load`) or from
-    a compressed one (:func:`compress_checkpoint`), in eval mode with its ``meta`` dict."""
+    """A network from a sketch2pm checkpoint (:func:`shapefam.sketch2pm.train.load`), a
+    compressed one (:func:`compress_checkpoint`) or an ensemble (:func:`ensemble_checkpoint`),
+    in eval mode with its ``meta`` dict."""
     from shapefam.nn.checkpoint import load_checkpoint
-    from shapefam.sketch2pm.networks import ModelSpec, build_model
     from shapefam.sketch2pm.train import load
 
     ck = load_checkpoint(path)
+    if ck.get("kind") == ENSEMBLE_KIND:
+        return _ensemble_from(ck, path)
     if ck.get("kind") != COMPACT_KIND:
         return load(path)
+    return _network_from_compressed(ck, path)
+
+
+def _network_from_compressed(ck: dict, path):
+    from shapefam.sketch2pm.networks import ModelSpec, build_model
+
     try:
         spec = ModelSpec.from_dict(ck["spec"])
         model = build_model(spec)
