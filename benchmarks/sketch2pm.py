@@ -44,14 +44,16 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
     "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 32000 "
-                   "--variants 1 --human-shapes 150   (58.8 min, one worker, beside another job; "
-                   "the kept regression branch learned from the first 20000 shapes of the same "
-                   "seeds, made as --shapes 5000, 7.3 min, then resumed with --shapes 20000, "
-                   "23.5 min)"],
+                   "--variants 1 --human-shapes 150 --image-size 128   (55.7 min, one worker, "
+                   "beside a training job; the ensemble's 96 px network learned from the same "
+                   "seeds drawn at 96 px: the same command without --image-size, 58.8 min; its "
+                   "regression branch, kept here, from their first 20000 shapes, made as "
+                   "--shapes 5000, 7.3 min, then resumed with --shapes 20000, 23.5 min)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 16000 --variants 1 "
-                "--human-shapes 150 --front-view-only --image-size 128   (35.5 min, one worker, "
+                "--human-shapes 150 --front-view-only --image-size 160   (30.9 min, one worker, "
                 "beside another job; the kept regression branch learned from the first 12000 "
-                "shapes of the same seeds)"],
+                "shapes of the same seeds drawn at 128 px: the same command with --image-size "
+                "128, 35.5 min)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 --variants 1 "
               "--human-shapes 150 --workers 2   (21.4 min on both cores; both branches were "
               "fine-tuned from a network trained on `--shapes 6000 --variants 2`, 11.2 min, one "
@@ -185,7 +187,19 @@ def cmd_ship(args) -> None:
     w = work_dir(args) / args.ruleset
     run = w / "runs" / run_name(args.arch, args.size)
     dst = MODELS / args.ruleset
-    compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
+    member = None
+    if getattr(args, "ensemble_with_shipped", False):
+        from shapefam.sketch2pm.suggest import ensemble_checkpoint
+
+        if not (dst / "model.pt").is_file():
+            raise SystemExit(f"--ensemble-with-shipped: no shipped model in {dst}")
+        member = run / "shipped_member.pt"  # the shipped network, before it is replaced
+        shutil.copyfile(dst / "model.pt", member)
+        shutil.copyfile(dst / "MODEL_CARD.md", dst / "MEMBER_CARD.md")
+        ensemble_checkpoint([run / "checkpoints" / "best.pt", member], dst / "model.pt")
+    else:
+        compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
+        (dst / "MEMBER_CARD.md").unlink(missing_ok=True)
     ck = load_checkpoint(run / "checkpoints" / "best.pt")
     metrics = json.loads((run / "metrics.json").read_text())
     if ck["config"].get("init_checkpoint"):
@@ -220,6 +234,8 @@ def cmd_ship(args) -> None:
     metrics["ruleset_version"] = ck.get("ruleset_version")  # what the network itself records
     card = _model_card(args.ruleset, args.arch, ck, metrics, ev, ds,
                        (dst / "model.pt").stat().st_size, args)
+    if member is not None:
+        card = _with_ensemble_note(card, ck, member)
     (dst / "MODEL_CARD.md").write_text(card)
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
@@ -233,6 +249,26 @@ def cmd_ship(args) -> None:
                                                   "val_rows": metrics.get("val_rows"),
                                                   "test": ev}, indent=1, default=float))
     log.info("shipped %s (%d bytes): %s", dst / "model.pt", (dst / "model.pt").stat().st_size, ev)
+
+
+def _with_ensemble_note(card: str, ck: dict, member) -> str:
+    """The card of an ensemble of a run's network with the network shipped before it."""
+    from shapefam.sketch2pm.suggest import load_network
+
+    side = load_network(member).spec.image_size
+    note = (f"* **Ensemble**: the file holds this network and the previously shipped one "
+            f"({side} px; its card: `MEMBER_CARD.md`). The discrete parameters are the mean of the "
+            f"two networks' class probabilities, the second reading the {ck['spec']['image_size']} "
+            f"px drawing area-reduced to {side} px; the continuous parameters are this network's "
+            "(`shapefam.sketch2pm.networks.ClassifierEnsemble`). The metrics below are the "
+            "ensemble's; the validation row is this network's alone.")
+    size = ck["spec"]["image_size"]
+    card = card.replace(f"ship --ruleset {ck['ruleset']} --size {size}`",
+                        f"ship --ruleset {ck['ruleset']} --size {size} --ensemble-with-shipped` "
+                        "(run while the earlier network was the shipped one)")
+    lines = card.split("\n")
+    at = next(i for i, line in enumerate(lines) if line.startswith("* **Data**"))
+    return "\n".join(lines[:at] + [note] + lines[at:])
 
 
 def _evaluate_checkpoint(path, data, ruleset, limit=None) -> dict:
@@ -511,6 +547,8 @@ def cmd_eval(args) -> None:
             res["input_px"] = model.spec.image_size
             if getattr(model.spec, "regression_image_size", None):
                 res["regression_px"] = model.spec.regression_image_size
+            if hasattr(model, "members"):  # a ClassifierEnsemble: every classifier's side
+                res["classifier_px"] = [m.spec.image_size for m in model.members]
             res["train_sketches"] = trained_on.get(name)
             if name == "two-branch CNN (ours, shipped)":
                 out["_per_parameter"] = per_parameter_errors(rs, model, test_sets(model.spec.image_size),
@@ -930,6 +968,8 @@ def markdown(results: dict) -> str:
                 name += (" (measured by an earlier eval run, on the test sets of that time; "
                          "its run is not in WORK)")
             px = res.get("input_px", "-")
+            if res.get("classifier_px"):
+                px = " + ".join(str(v) for v in res["classifier_px"]) + " averaged"
             if res.get("regression_px"):
                 px = f"{px} (regression {res['regression_px']})"
             lines.append(f"| {name} | {px} | {res.get('train_sketches') or '-'} | "
@@ -1033,6 +1073,9 @@ def main(argv=None) -> None:
     p.add_argument("--ruleset", required=True, choices=RULESETS)
     p.add_argument("--arch", default="two_branch", choices=("two_branch", "shared"))
     p.add_argument("--size", type=int, default=MODEL_SIZE)
+    p.add_argument("--ensemble-with-shipped", action="store_true",
+                   help="ship the run's network together with the one shipped now (class "
+                        "probabilities averaged; the run's network gives the continuous ones)")
     p.set_defaults(func=cmd_ship)
     p = sub.add_parser("eval")
     p.add_argument("--rulesets", nargs="+", default=list(RULESETS))
