@@ -627,16 +627,20 @@ def cmd_speed(args) -> None:
             model.meta = {"ruleset": r}
             variants[f"{backbone} two-branch ({size} px, random weights)"] = SketchPredictor(model)
         imgs = sketches.get(r) or sketches[next(iter(sketches))]
-        for name, pred in variants.items():
-            sug = Suggester(rs, pred, threads=args.threads)
-            timings = []
-            for rep in range(args.repeats + 2):
+        sugs = {name: Suggester(rs, pred, threads=args.threads) for name, pred in variants.items()}
+        # the variants take turns within each repeat, so a slow spell of the shared machine
+        # slows them alike and their ratios stay fair
+        timings, outs = {name: [] for name in sugs}, {}
+        for rep in range(args.repeats + 2):
+            for name, sug in sugs.items():
                 t = time.perf_counter()
-                out = sug.suggest(imgs[rep % len(imgs)], k=3)
-                timings.append(time.perf_counter() - t)
+                outs[name] = sug.suggest(imgs[rep % len(imgs)], k=3)
+                timings[name].append(time.perf_counter() - t)
+        for name, pred in variants.items():
+            sug, out = sugs[name], outs[name]
             pre = [_timed(lambda: pred.prepare(imgs[i % len(imgs)])) for i in range(args.repeats)]
             row = {"ruleset": r, "model": name, "threads": args.threads,
-                   "sketch_to_top3_ms": 1000 * statistics.median(timings[2:]),
+                   "sketch_to_top3_ms": 1000 * statistics.median(timings[name][2:]),
                    "preprocess_ms": 1000 * statistics.median(pre)}
             if "shipped" in name or "random" in name and "compact" in name and r not in shipped:
                 builds = []
