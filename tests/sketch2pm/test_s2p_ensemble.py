@@ -61,3 +61,10 @@ def test_bad_members_are_named(two_runs, tmp_path):
     with pytest.raises(InputError):
         ensemble_checkpoint([fine, tmp_path / "junk.pt"], tmp_path / "junk_ens.pt")
     assert not (tmp_path / "junk_ens.pt").exists()
+
+
+def test_an_ensemble_cannot_start_a_training_run(two_runs, toy_data, tmp_path):
+    path = ensemble_checkpoint(list(two_runs), tmp_path / "ens.pt")
+    cfg = TrainConfig.fast(image_size=40, init_checkpoint=str(path), **TINY)
+    with pytest.raises(InputError, match="ensemble cannot start a run"):
+        train(cfg, toy_data, tmp_path / "from_ensemble")

@@ -36,8 +36,8 @@ from shapefam.sketch2pm.augment import augment_batch
 from shapefam.sketch2pm.config import TrainConfig
 from shapefam.sketch2pm.losses import (discrete_metrics, log_loss, masked_squared_loss,
                                        regression_error)
-from shapefam.sketch2pm.networks import (BACKBONES, ModelSpec, TwoBranchNet, build_model,
-                                         discrete_probabilities, load_matching)
+from shapefam.sketch2pm.networks import (BACKBONES, ModelSpec, SharedTrunkNet, TwoBranchNet,
+                                         build_model, discrete_probabilities, load_matching)
 
 log = logging.getLogger(__name__)
 
@@ -196,6 +196,9 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     from shapefam.sketch2pm.suggest import load_network
 
     init = load_network(config.init_checkpoint)
+    if not isinstance(init, (TwoBranchNet, SharedTrunkNet)):  # an ensemble's weights are its members'
+        raise InputError("an ensemble cannot start a run; start from one of its members",
+                         path=config.init_checkpoint, field="init_checkpoint")
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
     # convolutions and adaptive pooling do not depend on the input side, so a retrained
