@@ -44,11 +44,18 @@ THESIS = {  # section 2.4.3 hold-out: "92.5% for containers, 90.8% for trees, 96
 # how the data of the shipped models were made (a CPU-minute budget decided the sizes)
 DATA_COMMANDS = {
     "containers": ["python -m shapefam.sketch2pm.evaluate containers WORK/containers --shapes 32000 "
-                   "--variants 1 --human-shapes 150 --image-size 128   (55.7 min, one worker, "
-                   "beside a training job; the ensemble's 96 px network learned from the same "
-                   "seeds drawn at 96 px: the same command without --image-size, 58.8 min; its "
-                   "regression branch, kept here, from their first 20000 shapes, made as "
-                   "--shapes 5000, 7.3 min, then resumed with --shapes 20000, 23.5 min)"],
+                   "--variants 1 --human-shapes 150   (58.8 min, one worker, beside another job; "
+                   "the kept regression branch learned from the first 20000 shapes of the same "
+                   "seeds, made as --shapes 5000, 7.3 min, then resumed with --shapes 20000, "
+                   "23.5 min)"],
+    # a rule set's data at another input side than its usual one: (rule set, side)
+    ("containers", 128): ["python -m shapefam.sketch2pm.evaluate containers WORK/containers "
+                          "--shapes 32000 --variants 1 --human-shapes 150 --image-size 128   "
+                          "(55.7 min, one worker, beside a training job; the 96 px network and "
+                          "the kept regression branch learned from the same seeds drawn at "
+                          "96 px: the same command without --image-size, 58.8 min; the "
+                          "regression branch from their first 20000 shapes, made as --shapes "
+                          "5000, 7.3 min, then resumed with --shapes 20000, 23.5 min)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 16000 --variants 1 "
                 "--human-shapes 150 --front-view-only --image-size 160   (30.9 min, one worker, "
                 "beside another job; the kept regression branch learned from the first 12000 "
@@ -70,6 +77,12 @@ def work_dir(args) -> Path:
 
 
 GENERATED_SIZE = 96      # the size `data` generates at; other sizes are resampled copies
+
+
+def data_commands(ruleset: str, size: int) -> list[str]:
+    """How a shipped network's data were made: the commands for that input side when the rule
+    set has them, else its usual ones."""
+    return DATA_COMMANDS.get((ruleset, size), DATA_COMMANDS[ruleset])
 
 
 def data_dir(w: Path, part: str, size: int) -> Path:
@@ -393,7 +406,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         "normalized by `preprocess_sketch` (the function user sketches go through). "
         "Shape seeds % 5 == 0 are held out as test set (a); test set (b) is new shapes drawn with "
         "the hand-drawn stroke style and a perspective tilt that training never used.",
-        "* **Command**: data: " + "; ".join(f"`{c}`" for c in DATA_COMMANDS[ruleset])
+        "* **Command**: data: " + "; ".join(f"`{c}`" for c in data_commands(ruleset, ck["spec"]["image_size"]))
         + f"; then `python benchmarks/sketch2pm.py --work WORK data --ruleset {ruleset} "
         f"--resample-only` (64 px copies); training: `python benchmarks/sketch2pm.py --work WORK "
         f"train --ruleset {ruleset} --arch {arch} --size {ck['spec']['image_size']}"

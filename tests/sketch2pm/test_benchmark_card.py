@@ -74,3 +74,9 @@ def test_kept_pretraining_leaves_out_the_notes_a_card_writes_anew(bench):
             "pre-trained on TU-Berlin sketch classification (8.4 min)")
     assert bench._pretraining_words(line) == "backbone pre-trained on TU-Berlin sketch classification (8.4 min)"
     assert bench._pretraining_words("pre-training: none") == "pre-training: none"
+
+
+def test_data_commands_follow_the_input_side(bench):
+    assert "--image-size 128" in bench.data_commands("containers", 128)[0]
+    assert "--image-size" not in bench.data_commands("containers", 96)[0].split("(")[0]
+    assert bench.data_commands("trees", 128) == bench.data_commands("trees", 96)
