@@ -266,16 +266,16 @@ def cmd_ship(args) -> None:
 
 def _with_ensemble_note(card: str, ck: dict, member) -> str:
     """The card of an ensemble of a run's network with the network shipped before it."""
-    from shapefam.sketch2pm.suggest import load_network
+    from shapefam.nn.checkpoint import load_checkpoint
 
-    side = load_network(member).spec.image_size
+    side = load_checkpoint(member)["spec"]["image_size"]
+    size = ck["spec"]["image_size"]
     note = (f"* **Ensemble**: the file holds this network and the previously shipped one "
             f"({side} px; its card: `MEMBER_CARD.md`). The discrete parameters are the mean of the "
-            f"two networks' class probabilities, the second reading the {ck['spec']['image_size']} "
-            f"px drawing area-reduced to {side} px; the continuous parameters are this network's "
+            f"two networks' class probabilities, the second reading the {size} px drawing "
+            f"area-reduced to {side} px; the continuous parameters are this network's "
             "(`shapefam.sketch2pm.networks.ClassifierEnsemble`). The metrics below are the "
             "ensemble's; the validation row is this network's alone.")
-    size = ck["spec"]["image_size"]
     card = card.replace(f"ship --ruleset {ck['ruleset']} --size {size}`",
                         f"ship --ruleset {ck['ruleset']} --size {size} --ensemble-with-shipped` "
                         "(run while the earlier network was the shipped one)")

@@ -80,3 +80,17 @@ def test_data_commands_follow_the_input_side(bench):
     assert "--image-size 128" in bench.data_commands("containers", 128)[0]
     assert "--image-size" not in bench.data_commands("containers", 96)[0].split("(")[0]
     assert bench.data_commands("trees", 128) == bench.data_commands("trees", 96)
+
+
+def test_ensemble_card_names_the_member_and_its_ship_command(bench):
+    from shapefam.sketch2pm.suggest import shipped_models
+
+    card = ("# card\n\n* **Network**: n\n* **Data**: d\n* **Command**: `python benchmarks/sketch2pm.py "
+            "--work WORK ship --ruleset containers --size 128`.\n")
+    out = bench._with_ensemble_note(card, {"spec": {"image_size": 128}, "ruleset": "containers"},
+                                    shipped_models()["containers"])
+    lines = out.split("\n")
+    ensemble = next(i for i, line in enumerate(lines) if line.startswith("* **Ensemble**"))
+    assert lines[ensemble + 1].startswith("* **Data**")
+    assert "(96 px; its card: `MEMBER_CARD.md`)" in lines[ensemble]
+    assert "--size 128 --ensemble-with-shipped`" in out
