@@ -115,3 +115,19 @@ def test_regression_image_size_feeds_the_regression_trunk_a_reduced_copy():
             build_model(ModelSpec("two_branch", "compact", 2, (3,), 64, regression_image_size=bad))
     with pytest.raises(InputError, match="regression_image_size"):
         build_model(ModelSpec("shared", "compact", 2, (3,), 64, regression_image_size=48))
+
+
+def test_networks_are_built_channels_last_with_unchanged_outputs():
+    import copy
+
+    torch.manual_seed(0)
+    net = build_model(ModelSpec("two_branch", "compact", 3, (4, 2), 48, hidden=(16,))).eval()
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert convs and all(m.weight.is_contiguous(memory_format=torch.channels_last) for m in convs)
+    plain = copy.deepcopy(net).to(memory_format=torch.contiguous_format)
+    x = torch.rand(3, 1, 48, 48)
+    with torch.inference_mode():
+        a, b = net(x), plain(x)
+    assert torch.allclose(a.continuous, b.continuous, atol=1e-5)
+    for p, q in zip(a.discrete, b.discrete):
+        assert torch.allclose(p, q, atol=1e-5)

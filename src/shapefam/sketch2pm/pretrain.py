@@ -121,7 +121,8 @@ def pretrain_tu_berlin(config: PretrainConfig, out_path: str | os.PathLike, *,
     try:
         with torch.random.fork_rng():
             torch.manual_seed(config.seed)
-            model = _Classifier(config, len(names))
+            # channels-last as build_model's networks: oneDNN convolutions, faster on a CPU
+            model = _Classifier(config, len(names)).to(memory_format=torch.channels_last)
             gen = torch.Generator().manual_seed(config.seed)
             steps = math.ceil(len(tr) / config.batch_size)
             opt, sched = make_optimizer(model.parameters(), config.lr, config, steps * config.epochs)
