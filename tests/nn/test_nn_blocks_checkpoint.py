@@ -77,3 +77,6 @@ def test_fuse_conv_bn_keeps_outputs_and_leaves_the_original():
         a, b = net(x), fused(x)
     assert torch.allclose(a.continuous, b.continuous, atol=1e-5)
     assert all(torch.allclose(p, q, atol=1e-4) for p, q in zip(a.discrete, b.discrete))
+    # the folded convolutions keep the network's channels-last layout (oneDNN's fast path)
+    convs = [m for m in fused.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert all(m.weight.is_contiguous(memory_format=torch.channels_last) for m in convs)

@@ -119,5 +119,8 @@ def fuse_conv_bn(model: nn.Module) -> nn.Module:
                 out.weight.copy_(conv.weight * scale[:, None, None, None])
                 bias = conv.bias if conv.bias is not None else torch.zeros_like(bn.running_mean)
                 out.bias.copy_(bn.bias + (bias - bn.running_mean) * scale)
+            if conv.weight.is_contiguous(memory_format=torch.channels_last):
+                # keep the network's layout: channels-last convolutions run on oneDNN
+                out = out.to(memory_format=torch.channels_last)
             mod[0], mod[1] = out, nn.Identity()
     return fused
