@@ -61,6 +61,12 @@ DATA_COMMANDS = {
                 "beside another job; the kept regression branch learned from the first 12000 "
                 "shapes of the same seeds drawn at 128 px: the same command with --image-size "
                 "128, 35.5 min)"],
+    ("trees", 128): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
+                     "--variants 1 --human-shapes 150 --image-size 128   (37 min wall time, "
+                     "interrupted once and resumed, beside a training job; the 96 px network "
+                     "and the kept regression branch learned from the same seeds drawn at "
+                     "96 px: the same command without --image-size, with --workers 2, 21.4 min "
+                     "on both cores)"],
     "trees": ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 --variants 1 "
               "--human-shapes 150 --workers 2   (21.4 min on both cores; both branches were "
               "fine-tuned from a network trained on `--shapes 6000 --variants 2`, 11.2 min, one "
