@@ -40,14 +40,17 @@ MARGIN = 0.08
 FRONT_VIEW_RULESETS = ("jewelry",)
 
 
-# Rule sets where fitting measured no better than the network alone (benchmarks/results/
-# sketch2pm_fit.md): a tree's drawing depends on its random branching (the build seed), so
-# its fit chases branches the sketch does not share.
+# Rule sets where fitting is not offered by default (benchmarks/results/sketch2pm_fit.md): a
+# tree's drawing depends on its random branching (the build seed), so its fit chases branches
+# the sketch does not share. (Containers with the shipped 128 + 96 px ensemble measured 98.3 ->
+# 97.1 % top-1 on 240 clean sketches and 96.7 -> 96.7 % on 150 hand-drawn ones: 3 sketches,
+# within noise at that size, and the fit still brings real sketches' shapes closer, so it stays.)
 FIT_NOT_RECOMMENDED = ("trees",)
 
 
 def fit_recommended(ruleset) -> bool:
-    """Whether fitting suggestions to the sketch measured at least as good as the network."""
+    """Whether fitting suggestions to the sketch is offered for this rule set (the web app's
+    button; ``Suggester.fit`` warns otherwise): not where it fails for a structural reason."""
     return ruleset.name not in FIT_NOT_RECOMMENDED
 
 

@@ -83,8 +83,8 @@ class RulesetSummary(BaseModel):
     dimension: int
     has_model: bool
     untrained: bool = Field(False, description="the model is a randomly initialised network")
-    fit_recommended: bool = Field(True, description="fitting suggestions to the sketch measured at "
-                                  "least as good as the network alone for this rule set")
+    fit_recommended: bool = Field(True, description="fitting suggestions to the sketch is offered "
+                                  "for this rule set (off where it fails for a structural reason)")
     num_continuous: int
     discrete: dict[str, list[str]]
 
