@@ -274,12 +274,21 @@ def _with_ensemble_note(card: str, ck: dict, member) -> str:
     """The card of an ensemble of a run's network with the network shipped before it."""
     from shapefam.nn.checkpoint import load_checkpoint
 
-    side = load_checkpoint(member)["spec"]["image_size"]
+    shipped = load_checkpoint(member)
+    # a shipped ensemble adds each of its networks (suggest.ensemble_checkpoint)
+    sides = [m["spec"]["image_size"] for m in shipped.get("members", [shipped])]
     size = ck["spec"]["image_size"]
-    note = (f"* **Ensemble**: the file holds this network and the previously shipped one "
-            f"({side} px; its card: `MEMBER_CARD.md`). The discrete parameters are the mean of the "
-            f"two networks' class probabilities, the second reading the {size} px drawing "
-            f"area-reduced to {side} px; the continuous parameters are this network's "
+    if len(sides) == 1:
+        what = f"the previously shipped one ({sides[0]} px; its card: `MEMBER_CARD.md`)"
+        mean = (f"two networks' class probabilities, the second reading the {size} px drawing "
+                f"area-reduced to {sides[0]} px")
+    else:
+        what = (f"the networks of the previously shipped ensemble ({' + '.join(map(str, sides))} "
+                "px; its card: `MEMBER_CARD.md`)")
+        mean = (f"{len(sides) + 1} networks' class probabilities, each reading the {size} px "
+                "drawing area-reduced to its own side")
+    note = (f"* **Ensemble**: the file holds this network and {what}. The discrete parameters "
+            f"are the mean of the {mean}; the continuous parameters are this network's "
             "(`shapefam.sketch2pm.networks.ClassifierEnsemble`). The metrics below are the "
             "ensemble's; the validation row is this network's alone.")
     card = card.replace(f"ship --ruleset {ck['ruleset']} --size {size}`",

@@ -79,18 +79,28 @@ def test_kept_pretraining_leaves_out_the_notes_a_card_writes_anew(bench):
 def test_data_commands_follow_the_input_side(bench):
     assert "--image-size 128" in bench.data_commands("containers", 128)[0]
     assert "--image-size" not in bench.data_commands("containers", 96)[0].split("(")[0]
-    assert bench.data_commands("trees", 128) == bench.data_commands("trees", 96)
+    assert "--image-size 128" in bench.data_commands("trees", 128)[0]
+    # a side without commands of its own falls back to the rule set's usual ones
+    assert bench.data_commands("jewelry", 96) == bench.data_commands("jewelry", 160)
 
 
-def test_ensemble_card_names_the_member_and_its_ship_command(bench):
-    from shapefam.sketch2pm.suggest import shipped_models
+def test_ensemble_card_names_the_member_and_its_ship_command(bench, tmp_path):
+    from shapefam.nn.checkpoint import save_checkpoint
 
+    member = save_checkpoint(tmp_path / "member.pt", {"kind": "sketch2pm-int8",
+                                                      "spec": {"image_size": 96}})
     card = ("# card\n\n* **Network**: n\n* **Data**: d\n* **Command**: `python benchmarks/sketch2pm.py "
             "--work WORK ship --ruleset containers --size 128`.\n")
     out = bench._with_ensemble_note(card, {"spec": {"image_size": 128}, "ruleset": "containers"},
-                                    shipped_models()["containers"])
+                                    member)
     lines = out.split("\n")
     ensemble = next(i for i, line in enumerate(lines) if line.startswith("* **Ensemble**"))
     assert lines[ensemble + 1].startswith("* **Data**")
     assert "(96 px; its card: `MEMBER_CARD.md`)" in lines[ensemble]
     assert "--size 128 --ensemble-with-shipped`" in out
+    shipped_pair = save_checkpoint(tmp_path / "pair.pt", {"kind": "sketch2pm-ensemble",
+                                                          "members": [{"spec": {"image_size": 128}},
+                                                                      {"spec": {"image_size": 96}}]})
+    out = bench._with_ensemble_note(card, {"spec": {"image_size": 160}, "ruleset": "containers"},
+                                    shipped_pair)
+    assert "shipped ensemble (128 + 96 px" in out and "mean of the 3 networks'" in out

@@ -68,3 +68,18 @@ def test_an_ensemble_cannot_start_a_training_run(two_runs, toy_data, tmp_path):
     cfg = TrainConfig.fast(image_size=40, init_checkpoint=str(path), **TINY)
     with pytest.raises(InputError, match="ensemble cannot start a run"):
         train(cfg, toy_data, tmp_path / "from_ensemble")
+
+
+def test_an_ensemble_member_contributes_each_of_its_networks(two_runs, tmp_path):
+    fine, coarse = two_runs
+    pair = ensemble_checkpoint([fine, coarse], tmp_path / "pair.pt")
+    # a new network beside a shipped ensemble (ship --ensemble-with-shipped): three classifiers
+    three = load_network(ensemble_checkpoint([fine, pair], tmp_path / "three.pt"))
+    assert [m.spec.image_size for m in three.members] == [40, 40, 32]
+    assert [m.spec.num_continuous > 0 for m in three.members] == [True, False, False]
+    x = torch.rand(2, 1, 40, 40)
+    with torch.no_grad():
+        parts = [discrete_probabilities(load_network(p)(xs))
+                 for p, xs in ((fine, x), (fine, x), (coarse, F.interpolate(x, size=(32, 32), mode="area")))]
+        for got, *each in zip(discrete_probabilities(three(x)), *parts):
+            assert torch.allclose(got, sum(each) / 3, atol=2e-2)

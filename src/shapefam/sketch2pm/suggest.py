@@ -165,27 +165,31 @@ def ensemble_checkpoint(members: list, dst: str | os.PathLike) -> Path:
     """Bundle trained networks of one rule set into one file that :func:`load_network` reads
     as a :class:`~shapefam.sketch2pm.networks.ClassifierEnsemble` (class probabilities
     averaged, continuous parameters from the first). Members are compressed as in
-    :func:`compress_checkpoint` unless they already are."""
+    :func:`compress_checkpoint` unless they already are; a member that is itself an ensemble
+    contributes each of its networks."""
     import tempfile
 
     from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
 
-    packed = []
+    packed, sources = [], []
     for src in members:
         ck = load_checkpoint(src)
         if ck.get("kind") == "sketch2pm":
             with tempfile.TemporaryDirectory() as tmp:
                 ck = load_checkpoint(compress_checkpoint(src, Path(tmp) / "member.pt"))
-        if ck.get("kind") != COMPACT_KIND:
-            raise InputError("not a sketch2pm model checkpoint", path=src)
-        if packed:  # only the first member's regression is read: keep the others' classifiers
-            ck = dict(ck, spec=dict(ck["spec"], num_continuous=0, regression_pool=None,
-                                    regression_image_size=None),
-                      packed_state={k: v for k, v in ck["packed_state"].items()
-                                    if not k.startswith(("regression_trunk.", "heads.regression."))})
-        packed.append(ck)
+        nets = ck.get("members", []) if ck.get("kind") == ENSEMBLE_KIND else [ck]
+        for net in nets:
+            if net.get("kind") != COMPACT_KIND:
+                raise InputError("not a sketch2pm model checkpoint", path=src)
+            if packed:  # only the first network's regression is read: keep the others' classifiers
+                net = dict(net, spec=dict(net["spec"], num_continuous=0, regression_pool=None,
+                                          regression_image_size=None),
+                           packed_state={k: v for k, v in net["packed_state"].items()
+                                         if not k.startswith(("regression_trunk.", "heads.regression."))})
+            packed.append(net)
+            sources.append(src)
     first = packed[0]
-    for src, ck in zip(members[1:], packed[1:]):
+    for src, ck in zip(sources[1:], packed[1:]):
         if ck.get("ruleset") != first.get("ruleset") or ck.get("space") != first.get("space"):
             raise InputError(f"trained for another rule set or parameter space than {members[0]}",
                              path=src, field="ruleset")
