@@ -346,9 +346,10 @@ class ClassifierEnsemble(nn.Module):
     of every member's (each member reads the input area-reduced to its own side), the
     continuous parameters are the first member's.
 
-    A 128 px containers classifier beside the 96 px one: held-out top-1 97.1 % against 97.2 %
-    (128 px alone) and 95.9 % (96 px alone), and on TU-Berlin sketches within noise of the
-    96 px one where the 128 px one alone was worse (docs/sketch2pm.md). ``spec`` is the first
+    Shipped for containers and trees, a 128 px classifier beside the 96 px one: containers
+    held-out top-1 97.1 % against 97.2 % (128 px alone) and 95.9 % (96 px alone), on TU-Berlin
+    sketches within noise of the 96 px one where the 128 px one alone was worse; trees 84.9 %
+    against 81.1 % (docs/sketch2pm.md). ``spec`` is the first
     member's (the input side the ensemble reads); it is not trained as a whole.
     """
 
