@@ -349,8 +349,8 @@ class ClassifierEnsemble(nn.Module):
     Shipped for containers and trees, a 128 px classifier beside the 96 px one: containers
     held-out top-1 97.1 % against 97.2 % (128 px alone) and 95.9 % (96 px alone), on TU-Berlin
     sketches within noise of the 96 px one where the 128 px one alone was worse; trees 84.9 %
-    against 81.1 % (docs/sketch2pm.md). ``spec`` is the first
-    member's (the input side the ensemble reads); it is not trained as a whole.
+    against 81.1 % (docs/sketch2pm.md). ``spec`` is the first member's (the input side the
+    ensemble reads); it is not trained as a whole.
     """
 
     def __init__(self, members: list[nn.Module]):
