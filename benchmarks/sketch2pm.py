@@ -227,19 +227,9 @@ def cmd_ship(args) -> None:
         before = json.loads(prev.read_text()) if prev.is_file() else {}
         phases = list(ck["config"].get("phases") or ())
         metrics["retrained_phases"] = phases
-        # cards before "retrained_phases" was recorded were all regression retrains
-        earlier = before.get("retrained_phases",
-                             ["regression"] if "kept_phases_seconds" in before else None)
-        if earlier == phases:  # replaces the previous retrain: what it kept stays kept
-            metrics["kept_phases_seconds"] = before.get("kept_phases_seconds")
-            metrics["kept_phases_ruleset_version"] = before.get("kept_phases_ruleset_version")
-            # (cards before it was recorded: the retrain used its kept phase's data)
-            metrics["kept_phases_train_rows"] = (before.get("kept_phases_train_rows")
-                                                 or before.get("train_rows"))
-        else:  # everything the previous network took is kept
-            metrics["kept_phases_seconds"] = before.get("seconds_total", before.get("seconds"))
-            metrics["kept_phases_ruleset_version"] = before.get("ruleset_version")
-            metrics["kept_phases_train_rows"] = before.get("train_rows")
+        # started from the shipped network itself, not from the base its retrain started from
+        continues = (Path(ck["config"]["init_checkpoint"]).resolve() == (dst / "model.pt").resolve())
+        metrics.update(kept_phases_record(before, phases, continues_shipped=continues))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
         if found:  # how the kept weights were pre-trained, in the previous card's words
@@ -324,6 +314,29 @@ def _regr(metrics: dict) -> str:
     if "regression_error_visible" in metrics:
         text += f" (visible: {_fmt(metrics['regression_error_visible'])})"
     return text
+
+
+def kept_phases_record(before: dict, phases: list, *, continues_shipped: bool) -> dict:
+    """What a retrain of ``phases`` keeps from the network it started from, for the card:
+    ``kept_phases_seconds`` (that network's training time), ``kept_phases_ruleset_version`` and
+    ``kept_phases_train_rows`` (of the kept phases' data). ``before``: the shipped network's
+    metrics.json; ``continues_shipped``: the run started from that network itself."""
+    # cards before "retrained_phases" was recorded were all regression retrains
+    earlier = before.get("retrained_phases",
+                         ["regression"] if "kept_phases_seconds" in before else None)
+    total = before.get("seconds_total", before.get("seconds"))
+    if earlier == phases:  # the same phases retrained again: what it kept stays kept
+        return {
+            # from the shipped network: the previous retrain's time is part of this one's
+            "kept_phases_seconds": total if continues_shipped else before.get("kept_phases_seconds"),
+            "kept_phases_ruleset_version": before.get("kept_phases_ruleset_version"),
+            # (cards before it was recorded: the retrain used its kept phase's data)
+            "kept_phases_train_rows": before.get("kept_phases_train_rows") or before.get("train_rows"),
+        }
+    # everything the previous network took is kept
+    return {"kept_phases_seconds": total,
+            "kept_phases_ruleset_version": before.get("ruleset_version"),
+            "kept_phases_train_rows": before.get("train_rows")}
 
 
 def _total_seconds(metrics: dict) -> float | None:

@@ -104,3 +104,26 @@ def test_ensemble_card_names_the_member_and_its_ship_command(bench, tmp_path):
     out = bench._with_ensemble_note(card, {"spec": {"image_size": 160}, "ruleset": "containers"},
                                     shipped_pair)
     assert "shipped ensemble (128 + 96 px" in out and "mean of the 3 networks'" in out
+
+
+BEFORE = {"retrained_phases": ["classification"], "seconds": 1200, "seconds_total": 5100,
+          "kept_phases_seconds": 3900, "kept_phases_train_rows": 8640, "train_rows": 11520,
+          "kept_phases_ruleset_version": "2", "ruleset_version": "2"}
+
+
+def test_a_retrain_from_the_shipped_network_counts_its_previous_retrain(bench):
+    # fine-tuning the shipped classifier again: its 1200 s are part of the new network's time
+    rec = bench.kept_phases_record(BEFORE, ["classification"], continues_shipped=True)
+    assert rec["kept_phases_seconds"] == 5100
+    assert rec["kept_phases_train_rows"] == 8640  # the kept regression branch's data
+
+
+def test_a_retrain_from_the_previous_base_replaces_the_previous_retrain(bench):
+    rec = bench.kept_phases_record(BEFORE, ["classification"], continues_shipped=False)
+    assert rec["kept_phases_seconds"] == 3900 and rec["kept_phases_train_rows"] == 8640
+
+
+def test_retraining_another_phase_keeps_everything_the_shipped_network_took(bench):
+    rec = bench.kept_phases_record(BEFORE, ["regression"], continues_shipped=False)
+    assert rec == {"kept_phases_seconds": 5100, "kept_phases_ruleset_version": "2",
+                   "kept_phases_train_rows": 11520}
