@@ -207,7 +207,7 @@ def cmd_ship(args) -> None:
     w = work_dir(args) / args.ruleset
     run = w / "runs" / run_name(args.arch, args.size)
     dst = MODELS / args.ruleset
-    member = None
+    member = shipped_before = None
     if getattr(args, "ensemble_with_shipped", False):
         from shapefam.sketch2pm.suggest import ensemble_checkpoint
 
@@ -218,6 +218,9 @@ def cmd_ship(args) -> None:
         shutil.copyfile(dst / "MODEL_CARD.md", dst / "MEMBER_CARD.md")
         ensemble_checkpoint([run / "checkpoints" / "best.pt", member], dst / "model.pt")
     else:
+        if (dst / "model.pt").is_file():  # kept to tell whether the run started from it
+            shipped_before = run / "previously_shipped.pt"
+            shutil.copyfile(dst / "model.pt", shipped_before)
         compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
         (dst / "MEMBER_CARD.md").unlink(missing_ok=True)
     ck = load_checkpoint(run / "checkpoints" / "best.pt")
@@ -228,8 +231,11 @@ def cmd_ship(args) -> None:
         before = json.loads(prev.read_text()) if prev.is_file() else {}
         phases = list(ck["config"].get("phases") or ())
         metrics["retrained_phases"] = phases
-        # started from the shipped network itself, not from the base its retrain started from
-        continues = (Path(ck["config"]["init_checkpoint"]).resolve() == (dst / "model.pt").resolve())
+        # started from the shipped network (or a member of it), not from the base its retrain
+        # started from; shipped_member.pt holds the shipped network when it was just replaced
+        shipped = member if member is not None else shipped_before
+        continues = (shipped is not None
+                     and starts_from(ck["config"]["init_checkpoint"], shipped))
         metrics.update(kept_phases_record(before, phases, continues_shipped=continues))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
@@ -315,6 +321,30 @@ def _regr(metrics: dict) -> str:
     if "regression_error_visible" in metrics:
         text += f" (visible: {_fmt(metrics['regression_error_visible'])})"
     return text
+
+
+def starts_from(init_checkpoint, shipped) -> bool:
+    """Whether a run's ``init_checkpoint`` holds the weights of the shipped network ``shipped``
+    or of one of its ensemble members (members after the first keep only their classifier, so
+    the tensors a member has are compared; int8 storage rounds each weight by at most half a
+    step of its channel's scale, so "the same" is within 1 % of each tensor's largest weight)."""
+    import torch
+
+    from shapefam.sketch2pm.suggest import load_network
+
+    init = load_network(init_checkpoint).state_dict()
+    net = load_network(shipped)
+
+    def same(a, b):
+        return a.shape == b.shape and (not b.is_floating_point() or b.numel() == 0 or torch.allclose(
+            a.float(), b, rtol=0, atol=0.01 * float(b.abs().max()) + 1e-12))
+
+    for candidate in list(getattr(net, "members", [])) or [net]:
+        theirs = candidate.state_dict()
+        if set(theirs) <= set(init) and any(k.startswith("classification") for k in theirs) \
+                and all(same(v, init[k]) for k, v in theirs.items()):
+            return True
+    return False
 
 
 def kept_phases_record(before: dict, phases: list, *, continues_shipped: bool) -> dict:

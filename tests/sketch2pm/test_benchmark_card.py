@@ -127,3 +127,19 @@ def test_retraining_another_phase_keeps_everything_the_shipped_network_took(benc
     rec = bench.kept_phases_record(BEFORE, ["regression"], continues_shipped=False)
     assert rec == {"kept_phases_seconds": 5100, "kept_phases_ruleset_version": "2",
                    "kept_phases_train_rows": 11520}
+
+
+def test_starts_from_recognizes_the_shipped_network_and_its_members_only(bench, toy_data, tmp_path):
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.suggest import compress_checkpoint, ensemble_checkpoint
+    from shapefam.sketch2pm.train import train
+
+    tiny = dict(ruleset="toy", hidden=(16,), batch_size=16, num_threads=1, epochs=1)
+    a = train(TrainConfig.fast(image_size=32, **tiny), toy_data, tmp_path / "a").best_checkpoint
+    b = train(TrainConfig.fast(image_size=32, seed=1, **tiny), toy_data, tmp_path / "b").best_checkpoint
+    shipped = compress_checkpoint(a, tmp_path / "shipped.pt")  # int8, as a shipped model is
+    assert bench.starts_from(a, shipped) and not bench.starts_from(b, shipped)
+    pair = ensemble_checkpoint([b, a], tmp_path / "pair.pt")
+    assert bench.starts_from(a, pair) and bench.starts_from(b, pair)
+    assert not bench.starts_from(train(TrainConfig.fast(image_size=32, seed=2, **tiny), toy_data,
+                                       tmp_path / "c").best_checkpoint, pair)
