@@ -62,6 +62,13 @@ DATA_COMMANDS = {
                 "160 px: the same command with --image-size 160 and one worker, 30.9 min beside "
                 "another job; the kept regression branch from the first 12000 shapes drawn at "
                 "128 px: --image-size 128, 35.5 min)"],
+    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
+                     "--variants 1 --human-shapes 150 --image-size 160   (41.6 min, one worker, "
+                     "beside training jobs; the classifier it fine-tuned learned from the same "
+                     "seeds drawn at 128 px: --image-size 128, 37 min wall time, interrupted "
+                     "once and resumed; the kept regression branch from them drawn at 96 px: "
+                     "the same command without --image-size, with --workers 2, 21.4 min on both "
+                     "cores)"],
     ("trees", 128): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
                      "--variants 1 --human-shapes 150 --image-size 128   (37 min wall time, "
                      "interrupted once and resumed, beside a training job; the 96 px network "
