@@ -709,26 +709,33 @@ def cmd_speed(args) -> None:
         sugs = {name: Suggester(rs, pred, threads=args.threads) for name, pred in variants.items()}
         # the variants take turns within each repeat, so a slow spell of the shared machine
         # slows them alike and their ratios stay fair
-        timings, outs = {name: [] for name in sugs}, {}
+        timings, outs = {name: [] for name in sugs}, {name: {} for name in sugs}
         for rep in range(args.repeats + 2):
             for name, sug in sugs.items():
                 t = time.perf_counter()
-                outs[name] = sug.suggest(imgs[rep % len(imgs)], k=3)
+                outs[name][rep % len(imgs)] = sug.suggest(imgs[rep % len(imgs)], k=3)
                 timings[name].append(time.perf_counter() - t)
         for name, pred in variants.items():
-            sug, out = sugs[name], outs[name]
+            sug = sugs[name]
             pre = [_timed(lambda: pred.prepare(imgs[i % len(imgs)])) for i in range(args.repeats)]
             row = {"ruleset": r, "model": name, "threads": args.threads,
                    "sketch_to_top3_ms": 1000 * statistics.median(timings[name][2:]),
                    "preprocess_ms": 1000 * statistics.median(pre)}
             if "shipped" in name or "random" in name and "compact" in name and r not in shipped:
-                builds = []
-                for rep in range(max(2, args.repeats // 4)):
-                    t = time.perf_counter()
-                    for s in out:
-                        sug.build(s)
-                    builds.append(time.perf_counter() - t)
-                row["build_top3_ms"] = 1000 * statistics.median(builds)
+                # a shape's build time depends on what was suggested (a tree's leaf count),
+                # so every example sketch's top-3 is built: the median and the slowest sketch
+                per_sketch = []
+                for out in outs[name].values():
+                    builds = []
+                    for rep in range(max(2, args.repeats // 8)):
+                        t = time.perf_counter()
+                        for s in out:
+                            sug.build(s)
+                        builds.append(time.perf_counter() - t)
+                    per_sketch.append(statistics.median(builds))
+                row["build_top3_ms"] = 1000 * statistics.median(per_sketch)
+                row["build_top3_slowest_ms"] = 1000 * max(per_sketch)
+                row["build_sketches"] = len(per_sketch)
             speed["rows"].append(row)
             log.info("%s", row)
     results["speed"] = speed
@@ -1077,11 +1084,15 @@ def markdown(results: dict) -> str:
         lines += ["## Speed", "", "Batch 1, median over repeats, "
                   "on the shared 2-core CPU (noisy; rerun on a quiet machine). Sketch -> top-3 "
                   "includes preprocessing (crop, centre, thin, re-stroke), the network and the "
-                  "ranking. Targets: <= 20 ms per sketch, top-3 meshes <= 300 ms.", "",
+                  "ranking. Targets: <= 20 ms per sketch, top-3 meshes <= 300 ms. Meshes: the "
+                  "top-3 of each bundled example sketch built, median over the sketches "
+                  "(slowest sketch in brackets).", "",
                   "| rule set | model | torch threads | sketch -> top-3 (ms) | of which preprocessing (ms) | build top-3 meshes (ms) |",
                   "|---|---|---|---|---|---|"]
         for row in sorted(sp["rows"], key=lambda q: (q["ruleset"], q.get("threads", 0))):
             build = f"{row['build_top3_ms']:.0f}" if "build_top3_ms" in row else "-"
+            if "build_top3_slowest_ms" in row:
+                build += f" ({row['build_top3_slowest_ms']:.0f})"
             lines.append(f"| {row['ruleset']} | {row['model']} | {row.get('threads', '?')} | "
                          f"{row['sketch_to_top3_ms']:.1f} | {row['preprocess_ms']:.1f} | {build} |")
         lines.append("")

@@ -143,3 +143,16 @@ def test_starts_from_recognizes_the_shipped_network_and_its_members_only(bench, 
     assert bench.starts_from(a, pair) and bench.starts_from(b, pair)
     assert not bench.starts_from(train(TrainConfig.fast(image_size=32, seed=2, **tiny), toy_data,
                                        tmp_path / "c").best_checkpoint, pair)
+
+
+def test_speed_table_shows_the_median_and_the_slowest_sketchs_meshes(bench):
+    row = {"ruleset": "trees", "model": "compact two-branch (shipped)", "threads": 1,
+           "sketch_to_top3_ms": 13.46, "preprocess_ms": 2.9, "build_top3_ms": 153.2,
+           "build_top3_slowest_ms": 251.4, "build_sketches": 3}
+    text = bench.markdown({"speed": {"rows": [row, {**row, "model": "alexnet", "threads": 2,
+                                                    "sketch_to_top3_ms": 80.0}]}})
+    line = next(q for q in text.splitlines() if q.startswith("| trees | compact"))
+    assert line.endswith("| 13.5 | 2.9 | 153 (251) |")
+    # rows measured before the slowest sketch was recorded keep their single figure
+    old = {k: v for k, v in row.items() if k not in ("build_top3_slowest_ms", "build_sketches")}
+    assert "| 153 |" in bench.markdown({"speed": {"rows": [old]}})
