@@ -214,7 +214,13 @@ def cmd_ship(args) -> None:
     w = work_dir(args) / args.ruleset
     run = w / "runs" / run_name(args.arch, args.size)
     dst = MODELS / args.ruleset
-    member = shipped_before = None
+    ck = load_checkpoint(run / "checkpoints" / "best.pt")
+    init = ck["config"].get("init_checkpoint")
+    # did the run start from the shipped network (or a member of it) rather than from the base
+    # the shipped network's own retrain started from? Asked before the shipped file is replaced
+    continues = bool(init) and Path(init).is_file() and (dst / "model.pt").is_file() \
+        and starts_from(init, dst / "model.pt")
+    member = None
     if getattr(args, "ensemble_with_shipped", False):
         from shapefam.sketch2pm.suggest import ensemble_checkpoint
 
@@ -225,24 +231,15 @@ def cmd_ship(args) -> None:
         shutil.copyfile(dst / "MODEL_CARD.md", dst / "MEMBER_CARD.md")
         ensemble_checkpoint([run / "checkpoints" / "best.pt", member], dst / "model.pt")
     else:
-        if (dst / "model.pt").is_file():  # kept to tell whether the run started from it
-            shipped_before = run / "previously_shipped.pt"
-            shutil.copyfile(dst / "model.pt", shipped_before)
         compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
         (dst / "MEMBER_CARD.md").unlink(missing_ok=True)
-    ck = load_checkpoint(run / "checkpoints" / "best.pt")
     metrics = json.loads((run / "metrics.json").read_text())
-    if ck["config"].get("init_checkpoint"):
+    if init:
         # a retrain of some phases: the kept ones took the time the previous card recorded
         prev = dst / "metrics.json"
         before = json.loads(prev.read_text()) if prev.is_file() else {}
         phases = list(ck["config"].get("phases") or ())
         metrics["retrained_phases"] = phases
-        # started from the shipped network (or a member of it), not from the base its retrain
-        # started from; shipped_member.pt holds the shipped network when it was just replaced
-        shipped = member if member is not None else shipped_before
-        continues = (shipped is not None
-                     and starts_from(ck["config"]["init_checkpoint"], shipped))
         metrics.update(kept_phases_record(before, phases, continues_shipped=continues))
         card = dst / "MODEL_CARD.md"
         found = re.search(r" input, (.*?); weights stored", card.read_text()) if card.is_file() else None
