@@ -13,7 +13,8 @@ from shapefam.procedural.svg import polygons_to_svg, write_svg
 from shapefam.procedural.trees import (SLAB_DEPTH, TreesRuleSet, render_tree_image, tree_polygons,
                                        write_tree_svg)
 from shapefam.procedural.trees_families import FAMILIES, FAMILY_NAMES
-from shapefam.procedural.trees_geometry import envelope_ratio, extrude_polygons, leaf_template
+from shapefam.procedural.trees_geometry import (MAX_LEAVES, _Grower, _interp, envelope_ratio, extrude_polygons,
+                                                 leaf_template)
 
 
 @pytest.fixture(scope="module")
@@ -213,3 +214,50 @@ def test_bad_params_raise(rs):
         tree_polygons(p, seed=-2)
     with pytest.raises(InputError):
         tree_polygons({k: v for k, v in p.items() if k != "light"})
+
+
+def test_scalar_interp_matches_numpy_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        xp = np.concatenate([[0.0], np.cumsum(rng.random(int(rng.integers(1, 15))))])
+        fp = rng.standard_normal(len(xp))
+        for x in [*(rng.random(5) * xp[-1] * 1.2 - 0.1), 0.0, float(xp[-1]), float(xp[len(xp) // 2])]:
+            assert _interp(float(x), xp.tolist(), fp.tolist()) == np.interp(x, xp, fp)
+
+
+def _place_one_request_at_a_time(grower):
+    """The reference: each request places its leaves at once, as growth used to."""
+    leaves, groups = [], []
+    lx, ly = grower.leaf_pts[:, 0], grower.leaf_pts[:, 1]
+    for base, angle, size, group in grower.leaf_requests:
+        room = MAX_LEAVES - len(leaves)
+        if room <= 0:
+            break
+        base, angle, size = base[:room], angle[:room], size[:room]
+        c, s = np.cos(angle) * size, np.sin(angle) * size
+        polys = np.stack([c[:, None] * lx - s[:, None] * ly + base[:, 0:1],
+                          s[:, None] * lx + c[:, None] * ly + base[:, 1:2]], 2)
+        keep = polys[:, :, 1].min(1) >= -0.02
+        leaves.extend(polys[keep])
+        groups.extend([group] * int(keep.sum()))
+    return leaves, groups
+
+
+@pytest.mark.parametrize("n_requests", [5, 60, 400])
+def test_deferred_leaves_match_placing_them_one_request_at_a_time(rs, n_requests):
+    # requests with leaves below the ground, crossing MAX_LEAVES (400 x ~12 > 2200) or not
+    p = rs.space.validate(rs.space.with_defaults({"family": "maple"}))
+    rng = np.random.default_rng(1)
+    g = _Grower(FAMILIES["maple"], p, rng)
+    for i in range(n_requests):
+        n = int(rng.integers(1, 25))
+        g._leaf_batch(np.stack([rng.normal(0, 1, n), rng.uniform(-0.1, 2, n)], 1), rng.uniform(-3, 3, n),
+                      rng.uniform(0.02, 0.2, n), i % 7)
+    want_leaves, want_groups = _place_one_request_at_a_time(g)
+    g._place_leaves()
+    assert len(g.out.leaves) == len(want_leaves) <= MAX_LEAVES
+    assert g.out.leaf_group == want_groups
+    assert all(np.array_equal(a, b) for a, b in zip(g.out.leaves, want_leaves))
+    assert len(g.out.leaf_triangles) == len(want_leaves)
+    requested = sum(len(r[1]) for r in g.leaf_requests)
+    assert (requested > MAX_LEAVES) == (n_requests == 400)  # the cap is exercised by one case

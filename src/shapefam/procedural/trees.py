@@ -117,15 +117,14 @@ def _components(geom: TreePolygons) -> list[Component]:
     """Trunk (and roots/stems not in a limb) as one piece; per first-level limb one branch piece
     (symmetry group "limbs") and one leaf piece (group "leaf_clusters")."""
     comps: list[Component] = []
-    groups = sorted(set(geom.wood_group) | set(geom.leaf_group))
-    for g in groups:
-        wi = [i for i, gg in enumerate(geom.wood_group) if gg == g]
-        if wi:
-            v, f = extrude_polygons([geom.wood[i] for i in wi], [geom.wood_triangles[i] for i in wi], SLAB_DEPTH)
-            comps.append(Component("trunk" if g == 0 else "branch", v, f,
-                                   symmetry_group=None if g == 0 else "limbs"))
-    for g in groups:
-        li = [i for i, gg in enumerate(geom.leaf_group) if gg == g]
+    wood_of, leaves_of = _indices_by_group(geom.wood_group), _indices_by_group(geom.leaf_group)
+    for g in sorted(wood_of):
+        wi = wood_of[g]
+        v, f = extrude_polygons([geom.wood[i] for i in wi], [geom.wood_triangles[i] for i in wi], SLAB_DEPTH)
+        comps.append(Component("trunk" if g == 0 else "branch", v, f,
+                               symmetry_group=None if g == 0 else "limbs"))
+    for g in sorted(leaves_of):
+        li = leaves_of[g]
         if li:
             # Leaves sit a hair in front of the wood so the front view shows them on top.
             v, f = extrude_polygons([geom.leaves[i] for i in li], [geom.leaf_triangles[i] for i in li],
@@ -133,6 +132,14 @@ def _components(geom: TreePolygons) -> list[Component]:
             v[:, 2] += 0.25 * SLAB_DEPTH
             comps.append(Component("leaf", v, f, symmetry_group=None if g == 0 else "leaf_clusters"))
     return comps
+
+
+def _indices_by_group(groups: list[int]) -> dict[int, list[int]]:
+    """Polygon indices per group, in polygon order (one pass: a tree has thousands of leaves)."""
+    out: dict[int, list[int]] = {}
+    for i, g in enumerate(groups):
+        out.setdefault(g, []).append(i)
+    return out
 
 
 def tree_geometry(params, seed: int = 0) -> TreePolygons:

@@ -9,6 +9,7 @@ Frame: the ground is y = 0, the trunk base at x = 0, +y up; scene units (a tree 
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -142,6 +143,19 @@ class _Branch:
     is_root: bool = False
 
 
+def _interp(x: float, xp: list, fp: list) -> float:
+    """``np.interp`` for one point on Python lists, bit for bit (same bracketing and formula),
+    without numpy's per-call overhead: a tree makes thousands of these calls."""
+    if x <= xp[0]:
+        return fp[0]
+    if x >= xp[-1]:
+        return fp[-1]
+    j = bisect.bisect_right(xp, x) - 1
+    if xp[j] == x:
+        return fp[j]
+    return (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]) * (x - xp[j]) + fp[j]
+
+
 def _arc_length(pts: np.ndarray) -> np.ndarray:
     """Cumulative length along a polyline (m, 2), starting at 0."""
     s = np.zeros(len(pts))
@@ -166,7 +180,7 @@ class _Grower:
         self.out = TreePolygons()
         self.leaf_pts, self.leaf_tri = leaf_template(fam.leaf) if fam.leaf != "none" else (None, None)
         self.n_groups = 0
-        self.twig_records: list[tuple[np.ndarray, np.ndarray, int, int]] = []  # points, widths, level, group
+        self.leaf_requests: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []  # base, angle, size, group
 
     # ------------------------------------------------------------- skeleton of one branch
     def _polyline(self, b: _Branch) -> tuple[np.ndarray, np.ndarray]:
@@ -180,10 +194,10 @@ class _Grower:
         else:
             curve = math.radians(f.curve + 40.0 * p["branch_curvature"])
             curve *= 1 if math.cos(b.angle) >= 0 else -1  # bend mirror-symmetrically on both sides
-            trop = np.clip(f.tropism + 0.4 * p["tropism"], -1.0, 1.0)
+            trop = min(max(f.tropism + 0.4 * p["tropism"], -1.0), 1.0)
             if b.is_root or (f.weeping and b.level >= 2):
                 trop = -1.0
-        noise = rng.standard_normal(nseg) * (gnarl * 0.35 / math.sqrt(nseg))
+        noise = (rng.standard_normal(nseg) * (gnarl * 0.35 / math.sqrt(nseg))).tolist()
         target = math.pi / 2 if trop > 0 else -math.pi / 2
         x, y = float(b.start[0]), float(b.start[1])
         pts = [(x, y)]
@@ -248,29 +262,29 @@ class _Grower:
             self._ribbon(pts, widths, b.level, b.group)
             if b.is_root:
                 continue
-            children = self._children(b, pts, widths)
+            s = _arc_length(pts)
+            children = self._children(b, pts, widths, s)
             stack.extend(children[::-1])
             deepest = b.level == f.levels or not any(c.level > b.level for c in children)
             # leaf_levels > levels puts leaves on the trunk's crown too (topiary balls).
             if f.leaf != "none" and b.level >= max(0, f.levels - f.leaf_levels + 1):
-                self._leaves(b, pts, widths, terminal=deepest)
+                self._leaves(b, pts, s, terminal=deepest)
+        self._place_leaves()
         if f.fruit == "coconut":
             self._coconuts()
 
-    def _children(self, b: _Branch, pts: np.ndarray, widths: np.ndarray) -> list[_Branch]:
+    def _children(self, b: _Branch, pts: np.ndarray, widths: np.ndarray, s: np.ndarray) -> list[_Branch]:
         f, p, rng = self.f, self.p, self.rng
         out: list[_Branch] = []
         level = b.level + 1
         nseg = len(pts) - 1
-        s = _arc_length(pts)
+        sl, xl, yl, wl = s.tolist(), pts[:, 0].tolist(), pts[:, 1].tolist(), widths.tolist()
 
         def at(t):
-            x = np.interp(t * s[-1], s, pts[:, 0])
-            y = np.interp(t * s[-1], s, pts[:, 1])
-            w = np.interp(t * s[-1], s, widths)
+            q = t * sl[-1]
             k = min(int(t * nseg), nseg - 1)
-            d = pts[k + 1] - pts[k]
-            return np.array([x, y]), w, math.atan2(d[1], d[0])
+            return (np.array([_interp(q, sl, xl), _interp(q, sl, yl)]), _interp(q, sl, wl),
+                    math.atan2(yl[k + 1] - yl[k], xl[k + 1] - xl[k]))
 
         if level <= f.levels:
             base = f.counts[level - 1]
@@ -355,13 +369,12 @@ class _Grower:
         return out
 
     # ------------------------------------------------------------- leaves
-    def _leaves(self, b: _Branch, pts: np.ndarray, widths: np.ndarray, terminal: bool):
+    def _leaves(self, b: _Branch, pts: np.ndarray, s: np.ndarray, terminal: bool):
         f, p, rng = self.f, self.p, self.rng
         size = f.leaf_size * p["leaves_size"]
         if size <= 0:
             return
-        s = _arc_length(pts)
-        L = s[-1]
+        L = float(s[-1])
         t0 = 0.15 + 0.65 * p["leaf_cluster"] if not f.crown_at_top else 0.12
         if b.level == 0:
             t0 = max(t0, min(0.95, f.start * p["branch_start"]))
@@ -397,21 +410,43 @@ class _Grower:
             self._leaf_batch(pts[-1:], np.array([math.atan2(tip_d[1], tip_d[0])]), np.array([size]), b.group)
 
     def _leaf_batch(self, base: np.ndarray, angle: np.ndarray, size: np.ndarray, group: int):
-        """Place leaves (template rotated by ``angle`` and scaled by ``size`` at ``base``)."""
-        room = MAX_LEAVES - len(self.out.leaves)
-        if room <= 0:
+        """Ask for leaves (the template rotated by ``angle`` and scaled by ``size`` at ``base``);
+        :meth:`_place_leaves` makes them all at once when the tree has grown."""
+        self.leaf_requests.append((base, angle, size, group))
+
+    def _place_leaves(self):
+        """Turn the leaf requests into polygons in one vectorized pass. A request keeps its
+        leaves that stay above the ground, truncated as if placed one request at a time up to
+        :data:`MAX_LEAVES` (a leaf put into the ground still takes its request's room)."""
+        if not self.leaf_requests:
             return
-        base, angle, size = base[:room], angle[:room], size[:room]
+        base = np.concatenate([r[0] for r in self.leaf_requests])
+        angle = np.concatenate([r[1] for r in self.leaf_requests])
+        size = np.concatenate([r[2] for r in self.leaf_requests])
+        counts = [len(r[1]) for r in self.leaf_requests]
         c, s = np.cos(angle) * size, np.sin(angle) * size
         lx, ly = self.leaf_pts[:, 0], self.leaf_pts[:, 1]
         polys = np.stack([c[:, None] * lx - s[:, None] * ly + base[:, 0:1],
                           s[:, None] * lx + c[:, None] * ly + base[:, 1:2]], 2)  # (n, k, 2)
-        keep = polys[:, :, 1].min(1) >= -0.02  # no leaves into the ground
-        for poly in polys[keep]:
-            self.out.leaves.append(poly)
-        kept = int(keep.sum())
+        valid = polys[:, :, 1].min(1) >= -0.02  # no leaves into the ground
+        keep = valid.copy()
+        offsets = np.cumsum([0] + counts[:-1]).tolist()
+        valid_counts = np.add.reduceat(valid.astype(np.int64), offsets).tolist()
+        kept = 0
+        for off, n, vc in zip(offsets, counts, valid_counts):
+            room = MAX_LEAVES - kept
+            if room >= n:
+                kept += vc
+            elif room <= 0:
+                keep[off:] = False
+                break
+            else:
+                keep[off + room:off + n] = False
+                kept += int(valid[off:off + room].sum())
+        groups = np.repeat([r[3] for r in self.leaf_requests], counts)
+        self.out.leaves.extend(polys[keep])
         self.out.leaf_triangles.extend([self.leaf_tri] * kept)
-        self.out.leaf_group.extend([group] * kept)
+        self.out.leaf_group.extend(groups[keep].tolist())
 
     def _coconuts(self):
         top = self.out.wood[0]
