@@ -57,11 +57,12 @@ DATA_COMMANDS = {
                           "regression branch from their first 20000 shapes, made as --shapes "
                           "5000, 7.3 min, then resumed with --shapes 20000, 23.5 min)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 16000 --variants 1 "
-                "--human-shapes 150 --front-view-only --image-size 192 --workers 2   (13.9 min on "
-                "both cores; the classifier it fine-tuned learned from the same seeds drawn at "
-                "160 px: the same command with --image-size 160 and one worker, 30.9 min beside "
-                "another job; the kept regression branch from the first 12000 shapes drawn at "
-                "128 px: --image-size 128, 35.5 min)"],
+                "--human-shapes 150 --front-view-only --image-size 224   (31.4 min, one worker, "
+                "beside other work; the classifiers it was fine-tuned from learned from the same "
+                "seeds drawn at 192 px (--image-size 192 --workers 2, 13.9 min on both cores) and "
+                "160 px (--image-size 160, one worker, 30.9 min beside another job); the kept "
+                "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
+                "35.5 min)"],
     ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
                      "--variants 1 --human-shapes 150 --image-size 160   (41.6 min, one worker, "
                      "beside training jobs; the classifier it fine-tuned learned from the same "
