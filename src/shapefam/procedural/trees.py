@@ -125,12 +125,11 @@ def _components(geom: TreePolygons) -> list[Component]:
                                symmetry_group=None if g == 0 else "limbs"))
     for g in sorted(leaves_of):
         li = leaves_of[g]
-        if li:
-            # Leaves sit a hair in front of the wood so the front view shows them on top.
-            v, f = extrude_polygons([geom.leaves[i] for i in li], [geom.leaf_triangles[i] for i in li],
-                                    SLAB_DEPTH, centered=True)
-            v[:, 2] += 0.25 * SLAB_DEPTH
-            comps.append(Component("leaf", v, f, symmetry_group=None if g == 0 else "leaf_clusters"))
+        # Leaves sit a hair in front of the wood so the front view shows them on top.
+        v, f = extrude_polygons([geom.leaves[i] for i in li], [geom.leaf_triangles[i] for i in li],
+                                SLAB_DEPTH, centered=True)
+        v[:, 2] += 0.25 * SLAB_DEPTH
+        comps.append(Component("leaf", v, f, symmetry_group=None if g == 0 else "leaf_clusters"))
     return comps
 
 
