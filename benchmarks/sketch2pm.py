@@ -64,11 +64,14 @@ DATA_COMMANDS = {
                 "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
                 "35.5 min)"],
     ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
-                     "--variants 1 --human-shapes 150 --image-size 160   (41.6 min, one worker, "
-                     "beside training jobs; the classifier it fine-tuned learned from the same "
-                     "seeds drawn at 128 px: --image-size 128, 37 min wall time, interrupted "
-                     "once and resumed; the kept regression branch from them drawn at 96 px: "
-                     "the same command without --image-size, with --workers 2, 21.4 min on both "
+                     "--variants 1 --human-shapes 150 --image-size 160 --workers 2   (rule set "
+                     "version 3, 14.1 min on both cores; the classifier it fine-tuned learned from "
+                     "the same seeds drawn by the first version-3 families, before bare tree, "
+                     "chestnut, maple and oak were changed: the same command, 15.5 min, and the "
+                     "same training command, 19.2 min at 2 threads; that one from version 2's "
+                     "drawings of them at 160 px (41.6 min, one worker) and, "
+                     "before, at 128 px (37 min); the kept regression branch from version 2's "
+                     "drawings at 96 px: the same command without --image-size, 21.4 min on both "
                      "cores)"],
     ("trees", 128): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
                      "--variants 1 --human-shapes 150 --image-size 128   (37 min wall time, "
@@ -385,8 +388,11 @@ def _total_seconds(metrics: dict) -> float | None:
 
 
 def _training_time(cfg: dict, metrics: dict) -> str:
-    this = (f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU "
-            f"({cfg['num_threads']} thread; another job ran on the other core)")
+    threads = cfg["num_threads"]
+    # one thread per run leaves the other core to a second job; two threads take both
+    where = ("1 thread; another job ran on the other core" if threads == 1
+             else f"{threads} threads, no other heavy job")
+    this = f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU ({where})"
     if not cfg.get("init_checkpoint"):
         return this + "."
     phases = ", ".join(cfg.get("phases") or ())

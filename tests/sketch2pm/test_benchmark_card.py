@@ -31,6 +31,13 @@ def test_card_of_a_fresh_run_has_no_kept_phase(bench):
     assert text.endswith(".") and "kept" not in text
 
 
+def test_card_says_how_many_threads_a_run_took(bench):
+    one = bench._training_time({"num_threads": 1}, {"seconds": 90})
+    two = bench._training_time({"num_threads": 2}, {"seconds": 90})
+    assert "1 thread; another job ran on the other core" in one
+    assert "2 threads, no other heavy job" in two and "other core" not in two
+
+
 SETTINGS = {"lr_classification": 1e-4, "lr_regression": 0.003, "weight_decay": 5e-4, "dropout": 0.5,
             "regression_dropout": 0.0, "batch_size": 32, "epochs": 6, "patience": 3}
 
