@@ -4,6 +4,10 @@ In the spirit of Photoshop's Filter > Render > Tree (34 base tree types), each f
 *rules* (crown envelope after Weber & Penn 1995, branching levels and counts, angles, whether the
 trunk runs to the top or forks, tropism, leaf shape and arrangement); the 20 continuous
 parameters of :mod:`shapefam.procedural.trees` scale and bend within those rules.
+
+Each family needs a signature a line drawing shows (tiers, weeping twigs, trunk mass, frond
+shape...): leaf shape alone is a few pixels in a sketch, so families that differ only there
+cannot be told apart, by the network or by a person drawing (rule set version 3).
 """
 from __future__ import annotations
 
@@ -117,8 +121,9 @@ FAMILIES: dict[str, Family] = {
                      tropism=0.25, split=0.25, leaf="palmate", leaf_size=0.055, leaf_density=1.8),
     "japanese_maple": replace(_BROAD, envelope="hemispherical", levels=3, trunk_length=0.5,
                               trunk_width=0.06, start=0.45, counts=(5, 4, 3), angles=(60.0, 45.0, 40.0),
-                              ratios=(0.95, 0.35, 0.5), weeping=True, curve=25.0, tropism=0.0, split=0.5, leaders=3,
-                              leaf="palmate", leaf_size=0.035, leaf_density=1.4, gnarl=0.35),
+                              ratios=(0.95, 0.35, 0.5), weeping=True, curve=25.0, tropism=0.0,
+                              split=0.5, leaders=3, leaf="palmate", leaf_size=0.035, leaf_density=1.4,
+                              gnarl=0.35),
     "ginkgo": replace(_BROAD, envelope="tend_flame", trunk_length=1.3, trunk_width=0.065, start=0.25,
                       counts=(9, 3, 0), levels=2, angles=(50.0, 40.0, 0.0), ratios=(0.45, 0.45, 0.0),
                       tropism=0.3, split=0.05, excurrent=True, leaf="fan", leaf_size=0.05,
@@ -192,8 +197,8 @@ FAMILIES: dict[str, Family] = {
                       split=0.3, leaders=4, leaf="ovate", leaf_size=0.04, aerial_roots=True, gnarl=0.35),
     "dogwood": replace(_BROAD, envelope="cylindrical", levels=2, trunk_length=0.9, trunk_width=0.055,
                        start=0.3, counts=(8, 5, 0), angles=(84.0, 35.0, 0.0), ratios=(0.6, 0.45, 0.0),
-                       tropism=0.0, split=0.0, excurrent=True, whorled=True, leaf="blossom", leaf_size=0.035,
-                       leaf_density=1.2, gnarl=0.3),
+                       tropism=0.0, split=0.0, excurrent=True, whorled=True, leaf="blossom",
+                       leaf_size=0.035, leaf_density=1.2, gnarl=0.3),
     "juniper": replace(_CONIFER, envelope="tend_flame", trunk_length=0.8, trunk_width=0.07, start=0.1,
                        counts=(12, 5, 0), angles=(40.0, 45.0, 0.0), ratios=(0.5, 0.4, 0.0), tropism=0.3,
                        whorled=False, split=0.2, leaf="scale", leaf_size=0.035, leaf_density=2.4,
