@@ -7,7 +7,7 @@ parameters of :mod:`shapefam.procedural.trees` scale and bend within those rules
 
 Each family needs a signature a line drawing shows (tiers, weeping twigs, trunk mass, frond
 shape...): leaf shape alone is a few pixels in a sketch, so families that differ only there
-cannot be told apart, by the network or by a person drawing (rule set version 3).
+cannot be told apart, by the network or by a person drawing (rule set versions 3 and 4).
 """
 from __future__ import annotations
 
@@ -167,10 +167,10 @@ FAMILIES: dict[str, Family] = {
     "elm": replace(_BROAD, envelope="inverse_conical", trunk_length=0.7, trunk_width=0.08, start=0.5,
                    counts=(5, 5, 3), angles=(30.0, 35.0, 40.0), ratios=(1.0, 0.5, 0.45), curve=-15.0,
                    tropism=0.1, split=0.4, leaders=3, leaf="ovate", leaf_size=0.035),
-    "poplar": replace(_BROAD, envelope="flame", trunk_length=1.6, trunk_width=0.055, start=0.1,
+    "poplar": replace(_BROAD, envelope="flame", trunk_length=1.6, trunk_width=0.055, start=0.3,
                       counts=(20, 3, 0), levels=2, angles=(20.0, 25.0, 0.0), ratios=(0.3, 0.5, 0.0),
                       tropism=0.6, split=0.0, excurrent=True, leaf="ovate", leaf_size=0.035,
-                      leaf_density=1.8, leaf_levels=2),
+                      leaf_density=1.3, leaf_levels=2),
     "beech": replace(_BROAD, envelope="spherical", trunk_length=0.85, trunk_width=0.085, start=0.3,
                      counts=(8, 4, 3), angles=(55.0, 40.0, 40.0), ratios=(0.6, 0.5, 0.45), tropism=-0.1,
                      split=0.2, excurrent=True, leaf="ellipse", leaf_size=0.045),
@@ -181,17 +181,17 @@ FAMILIES: dict[str, Family] = {
     "apple": replace(_BROAD, envelope="spherical", trunk_length=0.45, trunk_width=0.07, start=0.5,
                      counts=(5, 4, 3), angles=(55.0, 45.0, 45.0), ratios=(0.9, 0.5, 0.45), curve=20.0,
                      tropism=0.0, split=0.4, leaders=3, leaf="round", leaf_size=0.035, gnarl=0.45),
-    "olive": replace(_BROAD, envelope="hemispherical", trunk_length=0.5, trunk_width=0.1, start=0.55,
-                     counts=(5, 5, 4), angles=(55.0, 45.0, 40.0), ratios=(0.85, 0.5, 0.45), curve=25.0,
-                     tropism=0.0, split=0.5, leaders=2, leaf="lanceolate", leaf_size=0.03,
+    "olive": replace(_BROAD, envelope="hemispherical", trunk_length=0.35, trunk_width=0.11, start=0.65,
+                     counts=(5, 5, 4), angles=(65.0, 45.0, 40.0), ratios=(1.0, 0.5, 0.45), curve=35.0,
+                     tropism=0.0, split=0.5, leaders=4, leaf="lanceolate", leaf_size=0.03,
                      leaf_density=1.6, gnarl=0.6),
     "magnolia": replace(_BROAD, envelope="spherical", levels=2, trunk_length=0.75, trunk_width=0.07,
                         start=0.3, counts=(8, 4, 0), angles=(45.0, 40.0, 0.0), ratios=(0.6, 0.5, 0.0),
                         tropism=0.3, split=0.15, leaf="blossom", leaf_size=0.1, leaf_density=0.5),
-    "eucalyptus": replace(_BROAD, envelope="tend_flame", trunk_length=1.2, trunk_width=0.06, start=0.45,
+    "eucalyptus": replace(_BROAD, envelope="tend_flame", trunk_length=1.4, trunk_width=0.06, start=0.45,
                           counts=(6, 4, 3), angles=(35.0, 45.0, 50.0), ratios=(0.55, 0.5, 0.45), curve=20.0,
-                          tropism=-0.25, split=0.35, leaders=2, leaf="lanceolate", leaf_size=0.05,
-                          gnarl=0.45),
+                          tropism=-0.45, split=0.35, leaders=2, leaf="lanceolate", leaf_size=0.05,
+                          leaf_density=0.8, gnarl=0.45),
     "banyan": replace(_BROAD, envelope="hemispherical", trunk_length=0.55, trunk_width=0.16, start=0.6,
                       counts=(6, 4, 3), angles=(70.0, 40.0, 40.0), ratios=(1.2, 0.5, 0.45), tropism=-0.05,
                       split=0.3, leaders=4, leaf="ovate", leaf_size=0.04, aerial_roots=True, gnarl=0.35),
