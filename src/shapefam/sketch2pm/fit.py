@@ -45,8 +45,8 @@ FRONT_VIEW_RULESETS = ("jewelry",)
 # the sketch does not share (rule set version 4, shipped network: top-1 96.0 -> 96.7 % on 150
 # clean sketches, 93.3 -> 96.0 % on 150 hand-drawn ones, regression error a little worse on
 # both; the first version-4 network 96.7 -> 96.7 % and 91.3 -> 94.7 %; version 3: 95.3 ->
-# 96.0 % and 96.0 -> 95.3 %). The last two point to turning it on; one more measurement on
-# more sketches should decide. (Containers with the shipped 128 + 96 px ensemble measured 98.3 ->
+# 96.0 % and 96.0 -> 95.3 %). On 450 clean sketches (`--sets a --limit 450`) the shipped
+# network went 95.1 -> 94.9 %, so it stays off. (Containers with the shipped 128 + 96 px ensemble measured 98.3 ->
 # 97.1 % top-1 on 240 clean sketches and 96.7 -> 96.7 % on 150 hand-drawn ones: 3 sketches,
 # within noise at that size, and the fit still brings real sketches' shapes closer, so it stays.)
 FIT_NOT_RECOMMENDED = ("trees",)
