@@ -10,11 +10,11 @@ import trimesh
 from shapefam.errors import InputError
 from shapefam.procedural.base import get_ruleset, remove_half_of_symmetric_groups
 from shapefam.procedural.svg import polygons_to_svg, write_svg
-from shapefam.procedural.trees import (SLAB_DEPTH, TreesRuleSet, render_tree_image, tree_polygons,
-                                       write_tree_svg)
+from shapefam.procedural.trees import (SLAB_DEPTH, TreesRuleSet, render_tree_image, tree_geometry,
+                                       tree_polygons, write_tree_svg)
 from shapefam.procedural.trees_families import FAMILIES, FAMILY_NAMES
-from shapefam.procedural.trees_geometry import (MAX_LEAVES, _Grower, _interp, envelope_ratio, extrude_polygons,
-                                                 leaf_template)
+from shapefam.procedural.trees_geometry import (MAX_LEAVES, _Grower, _interp, _mirror_bit, envelope_ratio,
+                                                 extrude_polygons, grow_tree, leaf_template, mirror_polygons)
 
 
 @pytest.fixture(scope="module")
@@ -261,3 +261,58 @@ def test_deferred_leaves_match_placing_them_one_request_at_a_time(rs, n_requests
     assert len(g.out.leaf_triangles) == len(want_leaves)
     requested = sum(len(r[1]) for r in g.leaf_requests)
     assert (requested > MAX_LEAVES) == (n_requests == 400)  # the cap is exercised by one case
+
+
+def _signed_area(q):
+    return 0.5 * float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
+
+
+def test_half_the_seeds_grow_mirrored():
+    bits = [_mirror_bit(np.random.default_rng(s)) for s in range(400)]
+    assert 170 < sum(bits) < 230
+    # the bit is a function of the seed alone, not of what the generator drew or spawned before
+    rng = np.random.default_rng(17)
+    rng.random(5), rng.spawn(2)
+    assert _mirror_bit(rng) == _mirror_bit(np.random.default_rng(17))
+
+
+def test_a_mirrored_tree_is_the_mirror_image_of_its_growth_with_sides_swapped(rs):
+    seed = next(s for s in range(50) if _mirror_bit(np.random.default_rng(s)))
+    p = rs.space.validate({**rs.space.with_defaults({"family": "olive"}), "trunk_lean": 0.4, "light": -0.3})
+    g = grow_tree(FAMILIES["olive"], p, np.random.default_rng(seed))
+    swapped = {**p, "trunk_lean": -0.4, "light": 0.3}
+    plain = _Grower(FAMILIES["olive"], swapped, np.random.default_rng(seed))
+    plain.grow()
+    want = mirror_polygons(plain.out)
+    assert len(g.wood) == len(want.wood) and len(g.leaves) == len(want.leaves)
+    assert all(np.array_equal(a, b) for a, b in zip(g.wood + g.leaves, want.wood + want.leaves))
+    # same point set as the plain growth mirrored in x
+    np.testing.assert_allclose(np.sort(g.wood[0][:, 0]), np.sort(-plain.out.wood[0][:, 0]))
+
+
+def test_trunk_lean_keeps_its_side_in_both_mirror_states(rs):
+    tips = {}
+    for seed in range(12):
+        for lean in (-0.5, 0.5):
+            p = rs.space.validate({**rs.space.with_defaults({"family": "birch"}), "trunk_lean": lean})
+            trunk = tree_geometry(p, seed).wood[0]
+            n = len(trunk) // 2
+            top = 0.5 * (trunk[n - 1] + trunk[n])
+            tips[seed, lean] = top[0]
+    mirrored = {s: _mirror_bit(np.random.default_rng(s)) for s in range(12)}
+    assert len(set(mirrored.values())) == 2  # both states are exercised
+    assert all(tips[s, 0.5] < 0 < tips[s, -0.5] for s in range(12))  # > 0 bends left, < 0 right
+
+
+def test_mirrored_polygons_stay_counter_clockwise(rs):
+    p = rs.space.validate(rs.space.with_defaults({"family": "maple"}))
+    plain = _Grower(FAMILIES["maple"], p, np.random.default_rng(0))
+    plain.grow()
+    m = mirror_polygons(plain.out)
+    for poly, tri in zip(m.wood + m.leaves, m.wood_triangles + m.leaf_triangles):
+        a, b, c = poly[tri[:, 0]], poly[tri[:, 1]], poly[tri[:, 2]]
+        cross = (b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]
+        assert (cross >= -1e-12).all()
+    assert all(_signed_area(w) > 0 for w in m.wood)
+    # leaves of one template still share one triangulation (the extrusion batches on it)
+    assert len({id(t) for t in m.leaf_triangles}) == len({id(t) for t in plain.out.leaf_triangles})

@@ -44,7 +44,7 @@ _CONTINUOUS = (
     C("height", 0.8, 1.25, "ratio", 1.0, "trunk length, times the family's"),
     C("trunk_width", 0.7, 1.4, "ratio", 1.0, "trunk thickness, times the family's"),
     C("trunk_flare", 0.0, 1.0, "", 0.4, "widening of the trunk at the ground"),
-    C("trunk_lean", -0.5, 0.5, "", 0.0, "bend of the trunk to the left (<0) or right (>0)"),
+    C("trunk_lean", -0.5, 0.5, "", 0.0, "bend of the trunk to the right (<0) or left (>0)"),
     C("branch_start", 0.75, 1.25, "ratio", 1.0, "height where branching starts, times the family's"),
     C("branch_density", 0.75, 1.3, "ratio", 1.0, "branches per level, times the family's"),
     C("branch_angle", 0.8, 1.2, "ratio", 1.0, "angle between child and parent, times the family's"),
@@ -91,7 +91,7 @@ class TreesRuleSet(RuleSet):
     """2D trees: 34 families x 20 sliders; see the module docstring."""
 
     name = "trees"
-    version = "4"
+    version = "5"
     dimension = 2
     space = ParameterSpace(_CONTINUOUS, (D("family", FAMILY_NAMES, "tree family (base tree type)"),), _applies())
     parts = ("trunk", "branch", "leaf")

@@ -18,7 +18,7 @@ import numpy as np
 
 from shapefam.procedural.trees_families import Family
 
-__all__ = ["TreePolygons", "grow_tree", "envelope_ratio", "leaf_template", "extrude_polygons"]
+__all__ = ["TreePolygons", "grow_tree", "mirror_polygons", "envelope_ratio", "leaf_template", "extrude_polygons"]
 
 _SEGMENTS = (14, 9, 6, 5)  # polyline segments of a branch per level (trunk = level 0)
 MAX_BRANCHES = 320  # growth stops adding branches beyond this (keeps a build bounded)
@@ -463,11 +463,60 @@ class _Grower:
             self.out.leaf_group.append(0)
 
 
+# Parameters whose sign means left (<0) or right (>0): negated when a tree grows mirrored.
+_SIDED = ("trunk_lean", "light")
+
+
 def grow_tree(family: Family, params: dict, rng: np.random.Generator) -> TreePolygons:
-    """Grow one tree of ``family`` modulated by validated ``params``."""
-    g = _Grower(family, params, rng)
+    """Grow one tree of ``family`` modulated by validated ``params``.
+
+    Half the generators grow the tree mirrored left to right: the growth rules are chiral (a
+    trunk's lowest limb starts on one side, a family's trunk curve bends one way), real trees are
+    not. The mirror bit comes from a child of ``rng``'s seed sequence, so the growth's own draws
+    are those of an unmirrored tree; sided parameters are negated before growing so that after
+    the mirror they keep their meaning.
+    """
+    mirrored = _mirror_bit(rng)
+    p = {**params, **{k: -params[k] for k in _SIDED if k in params}} if mirrored else params
+    g = _Grower(family, p, rng)
     g.grow()
-    return g.out
+    return mirror_polygons(g.out) if mirrored else g.out
+
+
+def _mirror_bit(rng: np.random.Generator) -> bool:
+    seq = rng.bit_generator.seed_seq
+    if not isinstance(seq, np.random.SeedSequence):
+        raise ValueError("trees need a generator made from a seed (numpy.random.default_rng(seed))")
+    # A fresh SeedSequence with the same entropy, not seq.spawn(): spawning counts children on
+    # the caller's sequence, and the bit must not depend on what was spawned before.
+    return bool(np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, 7001)))
+                .integers(2))
+
+
+def mirror_polygons(g: TreePolygons) -> TreePolygons:
+    """``g`` mirrored in x = 0, every polygon still counter-clockwise and its triangles too.
+
+    A polygon's point j moves to (k - j) mod k: point 0 (a leaf's fan centre) stays first and
+    the boundary runs the other way round.
+    """
+    flipped: dict = {}  # id(triangulation) -> mirrored one, shared as the original is (batching)
+
+    def flip(poly, tris):
+        k = len(poly)
+        q = poly[(-np.arange(k)) % k] * np.array([-1.0, 1.0])
+        key = (id(tris), k)
+        if key not in flipped:
+            t = ((-np.asarray(tris)) % k)[:, [0, 2, 1]]  # the reordering is its own inverse
+            t.setflags(write=False)
+            flipped[key] = (tris, t)  # holding tris keeps its id from being reused
+        return q, flipped[key][1]
+
+    wood = [flip(p, t) for p, t in zip(g.wood, g.wood_triangles)]
+    leaves = [flip(p, t) for p, t in zip(g.leaves, g.leaf_triangles)]
+    return TreePolygons(wood=[w[0] for w in wood], leaves=[v[0] for v in leaves],
+                        wood_triangles=[w[1] for w in wood], leaf_triangles=[v[1] for v in leaves],
+                        wood_group=list(g.wood_group), leaf_group=list(g.leaf_group),
+                        wood_level=list(g.wood_level))
 
 
 # --------------------------------------------------------------------------- extrusion
