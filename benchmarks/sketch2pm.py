@@ -153,6 +153,7 @@ def run_name(arch: str, size: int = MODEL_SIZE) -> str:
 
 def train_config(args):
     """The TrainConfig of ``train`` (also how a model card spells its command)."""
+    from shapefam.sketch2pm.augment import AugmentConfig
     from shapefam.sketch2pm.config import TrainConfig
 
     pretrain = {"pretrain": "tu-berlin", "pretrain_path": args.pretrain_path} if args.pretrain_path else {}
@@ -171,7 +172,9 @@ def train_config(args):
                             regression_pool=args.regression_pool,
                             classification_pool=args.classification_pool,
                             schedule=getattr(args, "schedule", "onecycle"),
-                            augment=getattr(args, "augment", True), **pretrain)
+                            augment=getattr(args, "augment", True),
+                            augment_config=AugmentConfig(p_mirror=getattr(args, "mirror", 0.0)),
+                            **pretrain)
 
 
 def cmd_train(args) -> None:
@@ -427,10 +430,16 @@ def _training_settings(cfg: dict) -> str:
             f"{cfg['dropout']}"
             + (f" (regression branch: {cfg['regression_dropout']})"
                if cfg.get("regression_dropout") is not None and "regression" not in kept else "")
-            + f", batch {cfg['batch_size']}, augmentation {'on' if cfg.get('augment', True) else 'off'}, "
+            + f", batch {cfg['batch_size']}, augmentation {'on' if cfg.get('augment', True) else 'off'}"
+            + (f" (mirrored drawings {_mirror_share(cfg):.0%})" if _mirror_share(cfg) else "") + ", "
             f"up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}"
             + (f"; the kept {' and '.join(kept)} branch: as trained for the previous network"
                if kept else "") + "), ")
+
+
+def _mirror_share(cfg: dict) -> float:
+    """The share of training drawings mirrored by augmentation (0 when off)."""
+    return float((cfg.get("augment_config") or {}).get("p_mirror", 0.0)) if cfg.get("augment", True) else 0.0
 
 
 def _pretraining_words(network_line: str) -> str:
@@ -497,6 +506,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         + (" --select-classification-by top1"
            if cfg.get("select_classification_by") == "top1" else "")
         + ("" if cfg.get("augment", True) else " --no-augment")
+        + (f" --mirror {_mirror_share(cfg)}" if _mirror_share(cfg) else "")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
@@ -1163,6 +1173,9 @@ def main(argv=None) -> None:
                    help="step-rate schedule (constant: no warm-up, for fine-tuning with --init-from)")
     p.add_argument("--no-augment", dest="augment", action="store_false",
                    help="train on the drawings as they are (no affine, stroke or gap jitter)")
+    p.add_argument("--mirror", type=float, default=0.0,
+                   help="share of training drawings mirrored left to right (rule sets whose "
+                        "shapes are mirror-symmetric in distribution: trees from version 5)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--size", type=int, default=MODEL_SIZE,

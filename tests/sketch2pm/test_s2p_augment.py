@@ -32,3 +32,48 @@ def test_stroke_jitter_thickens_or_thins():
     assert thick.sum() > x.sum() and torch.all(thick >= x)
     thin = stroke_jitter(x, AugmentConfig(p_thicken=0.0, p_thin=1.0), torch.Generator())
     assert thin.sum() <= x.sum() and torch.all(thin <= x)
+
+
+def test_mirror_batch_flips_images_and_the_sided_targets_only():
+    from shapefam.sketch2pm.augment import mirror_batch
+
+    x = torch.rand(8, 1, 16, 16, generator=torch.Generator().manual_seed(3))  # no image is symmetric
+    cont = torch.rand(8, 4)
+    gen = torch.Generator().manual_seed(0)
+    y, c = mirror_batch(x, cont, [1, 3], 0.5, gen)
+    flipped = [i for i in range(8) if not torch.equal(y[i], x[i])]
+    assert 0 < len(flipped) < 8  # some of each at p = 0.5 with this seed
+    for i in range(8):
+        if i in flipped:
+            assert torch.equal(y[i], torch.flip(x[i], dims=[-1]))
+            assert torch.allclose(c[i, [1, 3]], 1 - cont[i, [1, 3]])
+        else:
+            assert torch.equal(c[i, [1, 3]], cont[i, [1, 3]])
+    assert torch.equal(c[:, [0, 2]], cont[:, [0, 2]])
+    assert mirror_batch(x, cont, [1], 0.0, gen)[0] is x  # p = 0: untouched
+
+
+def test_mirror_augmentation_is_checked_against_the_rule_set(tmp_path):
+    from types import SimpleNamespace
+
+    import pytest
+
+    from shapefam.errors import InputError
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.train import mirror_columns
+
+    cfg = TrainConfig.fast(augment_config=AugmentConfig(p_mirror=0.5))
+    trees = get_ruleset("trees")
+    space = trees.space.to_dict()
+    ds = SimpleNamespace(ruleset="trees", manifest={"ruleset_version": trees.version, "space": space})
+    names = [c["name"] for c in space["continuous"]]
+    assert mirror_columns(cfg, ds, tmp_path) == [names.index("trunk_lean"), names.index("light")]
+    assert mirror_columns(TrainConfig.fast(), ds, tmp_path) == []  # off: nothing to check
+    with pytest.raises(InputError, match="version"):
+        mirror_columns(cfg, SimpleNamespace(ruleset="trees", manifest={"ruleset_version": "4", "space": space}),
+                       tmp_path)
+    cont = get_ruleset("containers")
+    with pytest.raises(InputError, match="mirror-symmetric"):
+        mirror_columns(cfg, SimpleNamespace(ruleset="containers", manifest={
+            "ruleset_version": cont.version, "space": cont.space.to_dict()}), tmp_path)

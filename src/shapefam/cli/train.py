@@ -56,6 +56,10 @@ def register(subparsers) -> None:
                    help="validation figure that picks the classifier's best epoch (default loss)")
     p.add_argument("--max-train-rows", type=int, help="cap the number of training sketches")
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--mirror", type=float,
+                   help="share of training drawings mirrored left to right, with the sided "
+                        "parameters' targets flipped (rule sets whose shapes are mirror-symmetric "
+                        "in distribution: trees from version 5)")
     p.add_argument("--schedule", choices=("onecycle", "constant"),
                    help="step-rate schedule (default: the preset's; constant suits fine-tuning "
                         "with --init-from)")
@@ -104,6 +108,9 @@ def run_sketch2pm(args) -> int:
     for key in ("lr_classification", "lr_regression"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
+    if args.mirror is not None:
+        from shapefam.sketch2pm.augment import AugmentConfig
+        overrides["augment_config"] = AugmentConfig(p_mirror=args.mirror)
     make = TrainConfig.thesis if args.preset == "thesis" else TrainConfig.fast
     config = make(**overrides)
     run = train(config, args.data, args.out, resume=args.resume, progress=progress)

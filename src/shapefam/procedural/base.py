@@ -150,6 +150,11 @@ class RuleSet(abc.ABC):
         The label vocabulary (``Shape.label_names``), the same for every shape of the rule set.
     watertight : bool
         Whether every component of every shape is promised to be a closed 2-manifold.
+    mirror_sided : tuple of str or None
+        ``None``: a mirrored drawing need not be a drawing of the rule set (a mug's handle is on
+        one side). A tuple: the rule set's shapes are as likely as their mirror images, and these
+        continuous parameters (ranges symmetric about 0) change sign under the mirror; training
+        may then augment with mirrored drawings.
     """
 
     name: str = ""
@@ -158,6 +163,7 @@ class RuleSet(abc.ABC):
     space: ParameterSpace
     parts: tuple[str, ...] = ()
     watertight: bool = False
+    mirror_sided: tuple[str, ...] | None = None
 
     @abc.abstractmethod
     def generate(self, params: Params, rng: np.random.Generator) -> list[Component]:

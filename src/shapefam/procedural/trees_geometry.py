@@ -18,7 +18,8 @@ import numpy as np
 
 from shapefam.procedural.trees_families import Family
 
-__all__ = ["TreePolygons", "grow_tree", "mirror_polygons", "envelope_ratio", "leaf_template", "extrude_polygons"]
+__all__ = ["TreePolygons", "grow_tree", "mirror_polygons", "SIDED_PARAMETERS", "envelope_ratio", "leaf_template",
+           "extrude_polygons"]
 
 _SEGMENTS = (14, 9, 6, 5)  # polyline segments of a branch per level (trunk = level 0)
 MAX_BRANCHES = 320  # growth stops adding branches beyond this (keeps a build bounded)
@@ -464,7 +465,7 @@ class _Grower:
 
 
 # Parameters whose sign means left (<0) or right (>0): negated when a tree grows mirrored.
-_SIDED = ("trunk_lean", "light")
+SIDED_PARAMETERS = ("trunk_lean", "light")
 
 
 def grow_tree(family: Family, params: dict, rng: np.random.Generator) -> TreePolygons:
@@ -477,7 +478,7 @@ def grow_tree(family: Family, params: dict, rng: np.random.Generator) -> TreePol
     the mirror they keep their meaning.
     """
     mirrored = _mirror_bit(rng)
-    p = {**params, **{k: -params[k] for k in _SIDED if k in params}} if mirrored else params
+    p = {**params, **{k: -params[k] for k in SIDED_PARAMETERS if k in params}} if mirrored else params
     g = _Grower(family, p, rng)
     g.grow()
     return mirror_polygons(g.out) if mirrored else g.out

@@ -22,6 +22,7 @@ class AugmentConfig:
     p_thin: float = 0.15           # chance of one 3x3 erosion (skipped where strokes would vanish)
     gaps: int = 3                  # max number of erased squares per sketch
     gap_size: float = 0.04         # side of an erased square, fraction of the image side
+    p_mirror: float = 0.0          # chance of a left-right mirror (rule sets with mirror_sided only)
 
 
 def random_affine(x: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:
@@ -64,6 +65,22 @@ def random_gaps(x: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> to
             y0, x0 = max(cy - side // 2, 0), max(cx - side // 2, 0)
             out[i, 0, y0:y0 + side, x0:x0 + side] = 0
     return out
+
+
+def mirror_batch(x: torch.Tensor, continuous: torch.Tensor, sided: list[int], p: float,
+                 gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mirror each sketch left to right with probability ``p``; the normalized continuous targets
+    at ``sided`` (parameters with ranges symmetric about 0 that change sign) become 1 - t."""
+    sel = torch.rand(x.shape[0], generator=gen) < p
+    if not bool(sel.any()):
+        return x, continuous
+    x, continuous = x.clone(), continuous.clone()
+    x[sel] = torch.flip(x[sel], dims=[-1])
+    if sided:
+        cols = torch.tensor(sided)
+        rows = torch.nonzero(sel).squeeze(1)
+        continuous[rows[:, None], cols] = 1.0 - continuous[rows[:, None], cols]
+    return x, continuous
 
 
 def augment_batch(x: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> torch.Tensor:

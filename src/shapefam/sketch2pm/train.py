@@ -32,7 +32,7 @@ from torch import nn
 from shapefam.errors import InputError
 from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
 from shapefam.sketch.shards import SketchDataset, _atomic_write_bytes
-from shapefam.sketch2pm.augment import augment_batch
+from shapefam.sketch2pm.augment import augment_batch, mirror_batch
 from shapefam.sketch2pm.config import TrainConfig
 from shapefam.sketch2pm.losses import (discrete_metrics, log_loss, masked_squared_loss,
                                        regression_error)
@@ -322,6 +322,7 @@ def train(config: TrainConfig, data_dir: str | os.PathLike, out_dir: str | os.Pa
                                                          replace=False)
         train_ds = train_ds.subset(np.sort(pick))
     spec = model_spec(config, ds.num_continuous, ds.discrete_sizes)
+    sided = mirror_columns(config, ds, data_dir)
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     _write_json(out_dir / "config.json", config.to_dict())
 
@@ -331,13 +332,44 @@ def train(config: TrainConfig, data_dir: str | os.PathLike, out_dir: str | os.Pa
         with torch.random.fork_rng():
             torch.manual_seed(config.seed)
             return _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_path,
-                               resume, progress)
+                               resume, progress, sided)
     finally:
         torch.set_num_threads(threads)
 
 
+def mirror_columns(config: TrainConfig, ds: SketchDataset, data_dir) -> list[int]:
+    """Continuous columns whose normalized target becomes 1 - t in a mirrored sketch; checks that
+    mirror augmentation (``augment_config.p_mirror``) suits the dataset's rule set."""
+    if not (config.augment and config.augment_config.p_mirror > 0):
+        return []
+    from shapefam.procedural import get_ruleset
+
+    rs = get_ruleset(ds.ruleset)
+    field_name = "augment_config.p_mirror"
+    if rs.mirror_sided is None:
+        raise InputError(f"rule set {ds.ruleset!r} does not promise mirror-symmetric shapes, so a "
+                         "mirrored drawing may be none of its shapes; train without mirroring",
+                         path=data_dir, field=field_name)
+    if str(ds.manifest.get("ruleset_version")) != str(rs.version):
+        raise InputError(f"dataset drawn with rule set version {ds.manifest.get('ruleset_version')}, "
+                         f"this library's {ds.ruleset!r} is version {rs.version}; its mirror "
+                         "symmetry may not hold for the data", path=data_dir, field=field_name)
+    names = [c["name"] for c in ds.manifest["space"]["continuous"]]
+    cols = []
+    for name in rs.mirror_sided:
+        if name not in names:
+            raise InputError(f"sided parameter {name!r} is not among the dataset's continuous "
+                             "parameters", path=data_dir, field=field_name)
+        c = ds.manifest["space"]["continuous"][names.index(name)]
+        if not math.isclose(c["low"], -c["high"]):
+            raise InputError(f"sided parameter {name!r} has range {c['low']}..{c['high']}, not "
+                             "symmetric about 0", path=data_dir, field=field_name)
+        cols.append(names.index(name))
+    return cols
+
+
 def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_path, resume,
-                progress) -> Run:
+                progress, sided=()) -> Run:
     model = build_model(spec)
     phases = _phases(model, config)
     apply_pretraining(model, config)
@@ -388,7 +420,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
             saved_opt = None
         while state["epoch"] < config.epochs and state["bad"] < config.patience:
             record = _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt,
-                                  sched, gen, steps, progress, state["epoch"])
+                                  sched, gen, steps, progress, state["epoch"], sided)
             value = record.get(monitor, record.get("train_loss"))
             if monitor == "val_top1" and monitor in record:
                 value = -value  # higher is better; state["best"] keeps "lower is better"
@@ -420,7 +452,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
 
 
 def _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt, sched, gen, steps,
-                 progress, epoch) -> dict:
+                 progress, epoch, sided=()) -> dict:
     model.train()
     t0 = time.perf_counter()
     total = count = 0.0
@@ -431,6 +463,8 @@ def _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt, sc
         cont, mask, disc = _targets(b)
         x = images_to_input(b["images"], spec.image_size)
         if config.augment:
+            if config.augment_config.p_mirror > 0:  # no draw otherwise: earlier runs replay
+                x, cont = mirror_batch(x, cont, list(sided), config.augment_config.p_mirror, gen)
             x = augment_batch(x, config.augment_config, gen)
         out = model(x, branches=branches)
         loss = 0.0
