@@ -1,4 +1,4 @@
-"""What limits the sketch -> parameters accuracy? Six measurements.
+"""What limits the sketch -> parameters accuracy? Seven measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
@@ -6,6 +6,7 @@
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
     python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
+    python benchmarks/sketch2pm_diagnostics.py --work WORK mirror --ruleset trees   # handedness?
 
 * ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
   first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
@@ -26,6 +27,11 @@
 * ``confusions``: the shipped network (or ``--model``) on WORK/R/test_a: top-1 of each discrete
   parameter per true value, and the most frequent (true, read as) pairs; with ``--redraw N``,
   how much ink tells each of N mistaken shapes from the same shape with the values read.
+* ``mirror``: does the network read a drawing and its mirror image alike? Top-1 of the discrete
+  combination on WORK/R/test_a as drawn, mirrored left to right, and with the two readings'
+  probabilities averaged; then on the rule set's TU-Berlin categories (all their sketches) the
+  share whose top-1 changes under the mirror, beside a 3-degree tilt either way (a change no
+  reader should care about either) for scale.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -396,6 +402,66 @@ def cmd_confusions(args) -> dict:
     return out
 
 
+def cmd_mirror(args) -> dict:
+    """Top-1 on test (a) as drawn / mirrored / averaged, and real sketches' top-1 stability."""
+    import torch
+    from PIL import Image, ImageOps
+
+    from shapefam.datasets import tu_berlin
+    from shapefam.errors import InputError
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.human_gallery import CATEGORIES
+    from shapefam.sketch2pm.networks import discrete_probabilities
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import load_network, shipped_models
+    from shapefam.sketch2pm.train import images_to_input
+
+    model = load_network(args.model or shipped_models()[args.ruleset]).eval()
+    size = model.meta["spec"].image_size
+    ds = SketchDataset(Path(args.work) / args.ruleset / "test_a")
+    n = len(ds) if args.limit is None else min(args.limit, len(ds))
+    hits = {"drawn": 0, "mirrored": 0, "averaged": 0}
+
+    def joint_argmax(probs):  # the most probable combination (per-parameter argmax: independent)
+        return np.stack([p.argmax(1) for p in probs], 1)
+
+    with torch.inference_mode():
+        for i in range(0, n, 256):
+            b = ds.batch(np.arange(i, min(i + 256, n)))
+            x = images_to_input(b["images"], size)
+            p0 = [p.numpy() for p in discrete_probabilities(model(x))]
+            p1 = [p.numpy() for p in discrete_probabilities(model(torch.flip(x, dims=[-1])))]
+            for key, probs in (("drawn", p0), ("mirrored", p1),
+                               ("averaged", [a + c for a, c in zip(p0, p1)])):
+                hits[key] += int((joint_argmax(probs) == b["discrete"]).all(1).sum())
+    out = {"ruleset": args.ruleset, "model": str(args.model or "shipped"),
+           "ruleset_version": model.meta.get("ruleset_version"), "sketches": n,
+           "top1": {k: v / max(n, 1) for k, v in hits.items()}}
+    try:
+        tub = tu_berlin(args.data)
+    except InputError as exc:  # the real sketches are optional; the synthetic part stands alone
+        out["tu_berlin"] = {"skipped": str(exc)}
+        return out
+    pred = SketchPredictor(model)
+    changed = {"mirror": 0, "tilt +3": 0, "tilt -3": 0}
+    count = 0
+    for cat in CATEGORIES.get(args.ruleset, ()):
+        if cat not in tub:
+            continue
+        for j in range(tub.count(cat)):
+            im = Image.fromarray(tub.image(cat, j)).convert("L")
+            variants = [im, ImageOps.mirror(im), im.rotate(3, fillcolor=255, expand=True),
+                        im.rotate(-3, fillcolor=255, expand=True)]
+            tops = [r.top_k[0][0] for r in pred.predict_batch(variants)]
+            for key, t in zip(changed, tops[1:]):
+                changed[key] += t != tops[0]
+            count += 1
+    out["tu_berlin"] = {"categories": list(CATEGORIES.get(args.ruleset, ())), "sketches": count,
+                        "top1_changed": {k: v / max(count, 1) for k, v in changed.items()}}
+    print(out)
+    return out
+
+
 def _pct(v) -> str:
     return f"{100 * v:.1f}%"
 
@@ -481,6 +547,21 @@ def markdown(res: dict) -> str:
                       "discrete values read; share whose two drawings differ in fewer than t ink "
                       "pixels (median " + f"{m['median_ink']:.0f} px): "
                       + ", ".join(f"t = {t}: {_pct(v)}" for t, v in m["below"].items()) + ".", ""]
+    for r, d in res.get("mirror", {}).items():
+        t = d["top1"]
+        lines += [f"## Does a mirror image read alike? {r} (`mirror`)", "",
+                  f"Network: {d['model']} (rule set version {d.get('ruleset_version')}); "
+                  f"{d['sketches']} test (a) sketches.", "",
+                  "| test (a) as drawn | mirrored | both readings averaged |", "|---|---|---|",
+                  f"| {_pct(t['drawn'])} | {_pct(t['mirrored'])} | {_pct(t['averaged'])} |", ""]
+        tb = d.get("tu_berlin", {})
+        if "top1_changed" in tb:
+            c = tb["top1_changed"]
+            lines += [f"TU-Berlin ({', '.join(tb['categories'])}; {tb['sketches']} sketches): the "
+                      f"top-1 changes for {_pct(c['mirror'])} of them when mirrored, "
+                      f"{_pct(c['tilt +3'])} / {_pct(c['tilt -3'])} when tilted by 3 degrees either way.", ""]
+        elif tb:
+            lines += [f"TU-Berlin skipped: {tb['skipped']}", ""]
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -519,13 +600,20 @@ def main(argv=None) -> None:
     p.add_argument("--redraw", type=int, default=0, metavar="N",
                    help="redraw up to N mistaken shapes with the class read: how much ink tells them apart")
     p.set_defaults(func=cmd_confusions, key="confusions")
+    p = sub.add_parser("mirror")
+    p.add_argument("--ruleset", default="trees")
+    p.add_argument("--model", default=None, help="a network checkpoint (default: the shipped one)")
+    p.add_argument("--limit", type=int, default=None, help="read only the first N test (a) sketches")
+    p.add_argument("--data", default=None,
+                   help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
+    p.set_defaults(func=cmd_mirror, key="mirror")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    if args.key in ("lookalikes", "confusions"):   # one entry per rule set
+    if args.key in ("lookalikes", "confusions", "mirror"):   # one entry per rule set
         results.setdefault(args.key, {})[args.ruleset] = args.func(args)
     else:
         results[args.key] = args.func(args)

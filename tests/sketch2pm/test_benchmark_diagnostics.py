@@ -101,3 +101,25 @@ def test_redrawn_mistakes_measure_ink_between_the_shape_and_the_class_read(bench
     text = bench.markdown({"confusions": {"trees": {"model": "m", "sketches": len(ds), "data": "d",
                                                      "image_size": 48, "parameters": {}, "redrawn": res}}})
     assert "Readable mistakes? 1 of the 1" in text
+
+
+def test_mirror_reads_test_a_as_drawn_and_mirrored_and_skips_missing_real_sketches(bench, toy_data, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.train import evaluate, load, train
+
+    run = train(TrainConfig.fast(ruleset="toy", image_size=32, hidden=(16,), batch_size=16,
+                                 num_threads=1, epochs=1), toy_data, tmp_path / "run")
+    (tmp_path / "work" / "toy").mkdir(parents=True)
+    (tmp_path / "work" / "toy" / "test_a").symlink_to(toy_data)
+    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint),
+                              limit=None, data=str(tmp_path / "no-tu-berlin"))
+    res = bench.cmd_mirror(args)
+    ds = SketchDataset(toy_data)
+    assert res["sketches"] == len(ds)
+    # as drawn, it is the training code's own top-1 on the same sketches
+    assert np.isclose(res["top1"]["drawn"], evaluate(load(run.best_checkpoint), ds, 32)["top1"])
+    assert all(0 <= v <= 1 for v in res["top1"].values())
+    assert "skipped" in res["tu_berlin"]
+    text = bench.markdown({"mirror": {"toy": res}})
+    assert "Does a mirror image read alike? toy" in text and "TU-Berlin skipped" in text
