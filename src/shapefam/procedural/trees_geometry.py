@@ -498,26 +498,30 @@ def mirror_polygons(g: TreePolygons) -> TreePolygons:
     """``g`` mirrored in x = 0, every polygon still counter-clockwise and its triangles too.
 
     A polygon's point j moves to (k - j) mod k: point 0 (a leaf's fan centre) stays first and
-    the boundary runs the other way round.
+    the boundary runs the other way round. Polygons sharing a size and a triangulation are
+    mirrored in one batch, and keep sharing one (mirrored) triangulation: the extrusion batches
+    on it.
     """
-    flipped: dict = {}  # id(triangulation) -> mirrored one, shared as the original is (batching)
-
-    def flip(poly, tris):
-        k = len(poly)
-        q = poly[(-np.arange(k)) % k] * np.array([-1.0, 1.0])
-        key = (id(tris), k)
-        if key not in flipped:
-            t = ((-np.asarray(tris)) % k)[:, [0, 2, 1]]  # the reordering is its own inverse
-            t.setflags(write=False)
-            flipped[key] = (tris, t)  # holding tris keeps its id from being reused
-        return q, flipped[key][1]
-
-    wood = [flip(p, t) for p, t in zip(g.wood, g.wood_triangles)]
-    leaves = [flip(p, t) for p, t in zip(g.leaves, g.leaf_triangles)]
-    return TreePolygons(wood=[w[0] for w in wood], leaves=[v[0] for v in leaves],
-                        wood_triangles=[w[1] for w in wood], leaf_triangles=[v[1] for v in leaves],
+    wood, wood_tris = _mirror_many(g.wood, g.wood_triangles)
+    leaves, leaf_tris = _mirror_many(g.leaves, g.leaf_triangles)
+    return TreePolygons(wood=wood, leaves=leaves, wood_triangles=wood_tris, leaf_triangles=leaf_tris,
                         wood_group=list(g.wood_group), leaf_group=list(g.leaf_group),
                         wood_level=list(g.wood_level))
+
+
+def _mirror_many(polygons, triangles):
+    groups: dict = {}
+    for i, (poly, tri) in enumerate(zip(polygons, triangles)):
+        groups.setdefault((len(poly), id(tri)), []).append(i)
+    out_p, out_t = [None] * len(polygons), [None] * len(polygons)
+    for (k, _), idx in groups.items():
+        order = (-np.arange(k)) % k  # its own inverse, so it also renumbers the triangles
+        batch = np.stack([polygons[i] for i in idx])[:, order] * np.array([-1.0, 1.0])
+        tri = (order[np.asarray(triangles[idx[0]])])[:, [0, 2, 1]]
+        tri.setflags(write=False)
+        for j, i in enumerate(idx):
+            out_p[i], out_t[i] = batch[j], tri
+    return out_p, out_t
 
 
 # --------------------------------------------------------------------------- extrusion
