@@ -63,9 +63,13 @@ DATA_COMMANDS = {
                 "160 px (--image-size 160, one worker, 30.9 min beside another job); the kept "
                 "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
                 "35.5 min)"],
-    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 64000 --variants "
-                     "1 --human-shapes 150 --image-size 160 --workers 2   (rule set version 4: run "
-                     "first with --shapes 40000, 12.9 min on both cores, for the classifier it "
+    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 100000 --variants "
+                     "1 --human-shapes 150 --image-size 160 --workers 2   (rule set version 5, half "
+                     "the trees mirrored: 38.7 min on both cores, a test run beside it for 6 min; "
+                     "the classifier it fine-tuned learned from version 4's drawings of the first "
+                     "64000 seeds (the same command with --shapes 64000, 5 epochs of the training "
+                     "command without --mirror, 35.2 min at 2 threads), "
+                     "run first with --shapes 40000, 12.9 min on both cores, for the classifier it "
                      "fine-tuned (the same training command with --epochs 7, 27.8 min at 2 threads), "
                      "then resumed to 64000 with --parts train, 8.3 min; that classifier learned from "
                      "version 3's drawings of the first 40000 seeds: the same command, 14.1 min, and "
@@ -789,8 +793,13 @@ def cmd_human(args) -> None:
     from shapefam.sketch2pm.human_gallery import human_gallery
 
     results = _load_results()
+    only = getattr(args, "rulesets", None)
     summary = human_gallery(args.out, per_category=args.per_category, seed=args.seed,
-                            retrieval_root=work_dir(args))
+                            retrieval_root=work_dir(args), rulesets=only)
+    if only and "rulesets" in results.get("human", {}):
+        # the other rule sets' rows stay as measured (their retrieval baseline needs their data)
+        kept = {r: v for r, v in results["human"]["rulesets"].items() if r not in only}
+        summary = {**summary, "rulesets": {**kept, **summary["rulesets"]}}
     results["human"] = summary
     _save_results(results)
     log.info("wrote %s", Path(args.out) / "index.html")
@@ -1221,6 +1230,8 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=str(ROOT / "out" / "sketch2pm_human"))
     p.add_argument("--per-category", type=int, default=6)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rulesets", nargs="+", choices=RULESETS,
+                   help="run only these; the other rule sets' rows in the results stay as they were")
     p.set_defaults(func=cmd_human)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")

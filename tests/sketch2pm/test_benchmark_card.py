@@ -163,3 +163,20 @@ def test_speed_table_shows_the_median_and_the_slowest_sketchs_meshes(bench):
     # rows measured before the slowest sketch was recorded keep their single figure
     old = {k: v for k, v in row.items() if k not in ("build_top3_slowest_ms", "build_sketches")}
     assert "| 153 |" in bench.markdown({"speed": {"rows": [old]}})
+
+
+def test_human_for_some_rule_sets_keeps_the_others_rows(bench, monkeypatch, tmp_path):
+    import argparse
+    import types
+
+    saved = {}
+    monkeypatch.setattr(bench, "_load_results", lambda: {"human": {"rulesets": {
+        "containers": {"ours": 1.0, "retrieval": 0.5}, "trees": {"ours": 2.0}}, "gallery": "old"}})
+    monkeypatch.setattr(bench, "_save_results", lambda r: saved.update(r))
+    fake = types.SimpleNamespace(human_gallery=lambda out, **kw: {
+        "rulesets": {r: {"ours": 3.0} for r in kw["rulesets"]}, "gallery": "new"})
+    monkeypatch.setitem(__import__("sys").modules, "shapefam.sketch2pm.human_gallery", fake)
+    bench.cmd_human(argparse.Namespace(out=str(tmp_path), per_category=1, seed=0, work=str(tmp_path),
+                                       rulesets=["trees"]))
+    assert saved["human"]["rulesets"] == {"containers": {"ours": 1.0, "retrieval": 0.5}, "trees": {"ours": 3.0}}
+    assert saved["human"]["gallery"] == "new"
