@@ -400,7 +400,7 @@ def _training_time(cfg: dict, metrics: dict) -> str:
     threads = cfg["num_threads"]
     # one thread per run leaves the other core to a second job; two threads take both
     where = ("1 thread; another job ran on the other core" if threads == 1
-             else f"{threads} threads, no other heavy job")
+             else f"{threads} threads")  # what else ran is the shipper's to add
     this = f"{(metrics.get('seconds') or 0) / 60:.1f} min on a shared 2-core CPU ({where})"
     if not cfg.get("init_checkpoint"):
         return this + "."

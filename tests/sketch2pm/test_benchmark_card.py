@@ -35,7 +35,7 @@ def test_card_says_how_many_threads_a_run_took(bench):
     one = bench._training_time({"num_threads": 1}, {"seconds": 90})
     two = bench._training_time({"num_threads": 2}, {"seconds": 90})
     assert "1 thread; another job ran on the other core" in one
-    assert "2 threads, no other heavy job" in two and "other core" not in two
+    assert "(2 threads)" in two and "other core" not in two
 
 
 SETTINGS = {"lr_classification": 1e-4, "lr_regression": 0.003, "weight_decay": 5e-4, "dropout": 0.5,
