@@ -63,13 +63,9 @@ DATA_COMMANDS = {
                 "160 px (--image-size 160, one worker, 30.9 min beside another job); the kept "
                 "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
                 "35.5 min)"],
-    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 100000 --variants "
-                     "1 --human-shapes 150 --image-size 160 --workers 2   (rule set version 5, half "
-                     "the trees mirrored: 38.7 min on both cores, a test run beside it for 6 min; "
-                     "the classifier it fine-tuned learned from version 4's drawings of the first "
-                     "64000 seeds (the same command with --shapes 64000, 5 epochs of the training "
-                     "command without --mirror, 35.2 min at 2 threads), "
-                     "run first with --shapes 40000, 12.9 min on both cores, for the classifier it "
+    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 64000 --variants "
+                     "1 --human-shapes 150 --image-size 160 --workers 2   (rule set version 4: run "
+                     "first with --shapes 40000, 12.9 min on both cores, for the classifier it "
                      "fine-tuned (the same training command with --epochs 7, 27.8 min at 2 threads), "
                      "then resumed to 64000 with --parts train, 8.3 min; that classifier learned from "
                      "version 3's drawings of the first 40000 seeds: the same command, 14.1 min, and "
@@ -1184,7 +1180,7 @@ def main(argv=None) -> None:
                    help="train on the drawings as they are (no affine, stroke or gap jitter)")
     p.add_argument("--mirror", type=float, default=0.0,
                    help="share of training drawings mirrored left to right (rule sets whose "
-                        "shapes are mirror-symmetric in distribution: trees from version 5)")
+                        "shapes are mirror-symmetric in distribution: those with RuleSet.mirror_sided; no built-in one yet)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true")
     p.add_argument("--size", type=int, default=MODEL_SIZE,

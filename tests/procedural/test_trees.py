@@ -10,8 +10,8 @@ import trimesh
 from shapefam.errors import InputError
 from shapefam.procedural.base import get_ruleset, remove_half_of_symmetric_groups
 from shapefam.procedural.svg import polygons_to_svg, write_svg
-from shapefam.procedural.trees import (SLAB_DEPTH, TreesRuleSet, render_tree_image, tree_geometry,
-                                       tree_polygons, write_tree_svg)
+from shapefam.procedural.trees import (SLAB_DEPTH, TreesRuleSet, render_tree_image, tree_polygons,
+                                       write_tree_svg)
 from shapefam.procedural.trees_families import FAMILIES, FAMILY_NAMES
 from shapefam.procedural.trees_geometry import (MAX_LEAVES, _Grower, _interp, _mirror_bit, envelope_ratio,
                                                  extrude_polygons, grow_tree, leaf_template, mirror_polygons)
@@ -267,6 +267,12 @@ def _signed_area(q):
     return 0.5 * float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
 
 
+def _grown(family, p, seed):
+    g = _Grower(family, p, np.random.default_rng(seed))
+    g.grow()
+    return g.out
+
+
 def test_half_the_seeds_grow_mirrored():
     bits = [_mirror_bit(np.random.default_rng(s)) for s in range(400)]
     assert 170 < sum(bits) < 230
@@ -279,7 +285,9 @@ def test_half_the_seeds_grow_mirrored():
 def test_a_mirrored_tree_is_the_mirror_image_of_its_growth_with_sides_swapped(rs):
     seed = next(s for s in range(50) if _mirror_bit(np.random.default_rng(s)))
     p = rs.space.validate({**rs.space.with_defaults({"family": "olive"}), "trunk_lean": 0.4, "light": -0.3})
-    g = grow_tree(FAMILIES["olive"], p, np.random.default_rng(seed))
+    g = grow_tree(FAMILIES["olive"], p, np.random.default_rng(seed), mirror_half=True)
+    assert all(np.array_equal(a, b) for a, b in zip(  # off (the rule set today): the plain growth
+        grow_tree(FAMILIES["olive"], p, np.random.default_rng(seed)).wood, _grown(FAMILIES["olive"], p, seed).wood))
     swapped = {**p, "trunk_lean": -0.4, "light": 0.3}
     plain = _Grower(FAMILIES["olive"], swapped, np.random.default_rng(seed))
     plain.grow()
@@ -295,7 +303,7 @@ def test_trunk_lean_keeps_its_side_in_both_mirror_states(rs):
     for seed in range(12):
         for lean in (-0.5, 0.5):
             p = rs.space.validate({**rs.space.with_defaults({"family": "birch"}), "trunk_lean": lean})
-            trunk = tree_geometry(p, seed).wood[0]
+            trunk = grow_tree(FAMILIES["birch"], p, np.random.default_rng(seed), mirror_half=True).wood[0]
             n = len(trunk) // 2
             top = 0.5 * (trunk[n - 1] + trunk[n])
             tips[seed, lean] = top[0]

@@ -53,7 +53,7 @@ def test_mirror_batch_flips_images_and_the_sided_targets_only():
     assert mirror_batch(x, cont, [1], 0.0, gen)[0] is x  # p = 0: untouched
 
 
-def test_mirror_augmentation_is_checked_against_the_rule_set(tmp_path):
+def test_mirror_augmentation_is_checked_against_the_rule_set(tmp_path, monkeypatch):
     from types import SimpleNamespace
 
     import pytest
@@ -63,7 +63,13 @@ def test_mirror_augmentation_is_checked_against_the_rule_set(tmp_path):
     from shapefam.sketch2pm.config import TrainConfig
     from shapefam.sketch2pm.train import mirror_columns
 
+    from shapefam.procedural.trees import TreesRuleSet
+
     cfg = TrainConfig.fast(augment_config=AugmentConfig(p_mirror=0.5))
+    with pytest.raises(InputError, match="mirror-symmetric"):  # trees grow one handedness today
+        mirror_columns(cfg, SimpleNamespace(ruleset="trees", manifest={}), tmp_path)
+    # as they would with grow_tree(..., mirror_half=True)
+    monkeypatch.setattr(TreesRuleSet, "mirror_sided", ("trunk_lean", "light"))
     trees = get_ruleset("trees")
     space = trees.space.to_dict()
     ds = SimpleNamespace(ruleset="trees", manifest={"ruleset_version": trees.version, "space": space})
@@ -71,7 +77,7 @@ def test_mirror_augmentation_is_checked_against_the_rule_set(tmp_path):
     assert mirror_columns(cfg, ds, tmp_path) == [names.index("trunk_lean"), names.index("light")]
     assert mirror_columns(TrainConfig.fast(), ds, tmp_path) == []  # off: nothing to check
     with pytest.raises(InputError, match="version"):
-        mirror_columns(cfg, SimpleNamespace(ruleset="trees", manifest={"ruleset_version": "4", "space": space}),
+        mirror_columns(cfg, SimpleNamespace(ruleset="trees", manifest={"ruleset_version": "3", "space": space}),
                        tmp_path)
     cont = get_ruleset("containers")
     with pytest.raises(InputError, match="mirror-symmetric"):

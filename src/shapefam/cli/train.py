@@ -59,7 +59,7 @@ def register(subparsers) -> None:
     p.add_argument("--mirror", type=float,
                    help="share of training drawings mirrored left to right, with the sided "
                         "parameters' targets flipped (rule sets whose shapes are mirror-symmetric "
-                        "in distribution: trees from version 5)")
+                        "in distribution: those with RuleSet.mirror_sided; no built-in one yet)")
     p.add_argument("--schedule", choices=("onecycle", "constant"),
                    help="step-rate schedule (default: the preset's; constant suits fine-tuning "
                         "with --init-from)")

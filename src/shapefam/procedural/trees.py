@@ -30,7 +30,7 @@ from shapefam.procedural.space import ContinuousParameter as C
 from shapefam.procedural.space import DiscreteParameter as D
 from shapefam.procedural.space import ParameterSpace
 from shapefam.procedural.trees_families import FAMILIES, FAMILY_NAMES
-from shapefam.procedural.trees_geometry import SIDED_PARAMETERS, TreePolygons, extrude_polygons, grow_tree
+from shapefam.procedural.trees_geometry import TreePolygons, extrude_polygons, grow_tree
 
 __all__ = ["TreesRuleSet", "tree_polygons", "tree_geometry", "render_tree_image", "write_tree_svg",
            "IMAGE_BOUNDS", "SLAB_DEPTH", "WOOD_TONE", "LEAF_TONE"]
@@ -91,12 +91,11 @@ class TreesRuleSet(RuleSet):
     """2D trees: 34 families x 20 sliders; see the module docstring."""
 
     name = "trees"
-    version = "5"
+    version = "4"
     dimension = 2
     space = ParameterSpace(_CONTINUOUS, (D("family", FAMILY_NAMES, "tree family (base tree type)"),), _applies())
     parts = ("trunk", "branch", "leaf")
     watertight = True
-    mirror_sided = SIDED_PARAMETERS  # version 5 on: half the seeds grow mirrored
 
     def generate(self, params, rng):
         geom = grow_tree(FAMILIES[params["family"]], params, rng)

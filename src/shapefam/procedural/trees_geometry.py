@@ -468,16 +468,19 @@ class _Grower:
 SIDED_PARAMETERS = ("trunk_lean", "light")
 
 
-def grow_tree(family: Family, params: dict, rng: np.random.Generator) -> TreePolygons:
+def grow_tree(family: Family, params: dict, rng: np.random.Generator, *,
+              mirror_half: bool = False) -> TreePolygons:
     """Grow one tree of ``family`` modulated by validated ``params``.
 
-    Half the generators grow the tree mirrored left to right: the growth rules are chiral (a
-    trunk's lowest limb starts on one side, a family's trunk curve bends one way), real trees are
-    not. The mirror bit comes from a child of ``rng``'s seed sequence, so the growth's own draws
-    are those of an unmirrored tree; sided parameters are negated before growing so that after
-    the mirror they keep their meaning.
+    The growth rules are chiral (a trunk's lowest limb starts on the right, a family's trunk
+    curve bends one way); real trees are not. With ``mirror_half`` half the generators grow the
+    tree mirrored left to right. The mirror bit comes from its own child of ``rng``'s seed
+    sequence, so the growth's draws are those of an unmirrored tree; sided parameters are negated
+    before growing so that after the mirror they keep their meaning. (The rule set does not use
+    it yet: the network retrained on such drawings read real sketches' strokes less closely,
+    docs/sketch2pm.md.)
     """
-    mirrored = _mirror_bit(rng)
+    mirrored = mirror_half and _mirror_bit(rng)
     p = {**params, **{k: -params[k] for k in SIDED_PARAMETERS if k in params}} if mirrored else params
     g = _Grower(family, p, rng)
     g.grow()
