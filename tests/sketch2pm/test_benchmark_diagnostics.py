@@ -54,8 +54,8 @@ def test_lookalikes_refuses_an_unknown_parameter(bench):
         bench.cmd_lookalikes(argparse.Namespace(ruleset="jewelry", swap="colour", shapes=1, seed=0))
 
 
-def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, toy_data, tmp_path):
-    from shapefam.sketch.shards import SketchDataset
+def _toy_network_and_work(toy_data, tmp_path):
+    """A one-epoch toy network and a WORK folder whose toy/test_a is the toy data."""
     from shapefam.sketch2pm.config import TrainConfig
     from shapefam.sketch2pm.train import train
 
@@ -63,8 +63,14 @@ def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, 
                                  num_threads=1, epochs=1), toy_data, tmp_path / "run")
     (tmp_path / "work" / "toy").mkdir(parents=True)
     (tmp_path / "work" / "toy" / "test_a").symlink_to(toy_data)
-    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint),
-                              redraw=0)
+    return run.best_checkpoint, tmp_path / "work"
+
+
+def test_confusions_count_every_test_sketch_once_and_write_their_section(bench, toy_data, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+
+    model, work = _toy_network_and_work(toy_data, tmp_path)
+    args = argparse.Namespace(work=str(work), ruleset="toy", model=str(model), redraw=0)
     res = bench.cmd_confusions(args)
     ds = SketchDataset(toy_data)
     assert res["sketches"] == len(ds) and len(res["parameters"]) == len(ds.discrete_sizes)
@@ -105,20 +111,16 @@ def test_redrawn_mistakes_measure_ink_between_the_shape_and_the_class_read(bench
 
 def test_mirror_reads_test_a_as_drawn_and_mirrored_and_skips_missing_real_sketches(bench, toy_data, tmp_path):
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.config import TrainConfig
-    from shapefam.sketch2pm.train import evaluate, load, train
+    from shapefam.sketch2pm.train import evaluate, load
 
-    run = train(TrainConfig.fast(ruleset="toy", image_size=32, hidden=(16,), batch_size=16,
-                                 num_threads=1, epochs=1), toy_data, tmp_path / "run")
-    (tmp_path / "work" / "toy").mkdir(parents=True)
-    (tmp_path / "work" / "toy" / "test_a").symlink_to(toy_data)
-    args = argparse.Namespace(work=str(tmp_path / "work"), ruleset="toy", model=str(run.best_checkpoint),
-                              limit=None, data=str(tmp_path / "no-tu-berlin"))
+    model, work = _toy_network_and_work(toy_data, tmp_path)
+    args = argparse.Namespace(work=str(work), ruleset="toy", model=str(model), limit=None,
+                              data=str(tmp_path / "no-tu-berlin"))
     res = bench.cmd_mirror(args)
     ds = SketchDataset(toy_data)
     assert res["sketches"] == len(ds)
     # as drawn, it is the training code's own top-1 on the same sketches
-    assert np.isclose(res["top1"]["drawn"], evaluate(load(run.best_checkpoint), ds, 32)["top1"])
+    assert np.isclose(res["top1"]["drawn"], evaluate(load(model), ds, 32)["top1"])
     assert all(0 <= v <= 1 for v in res["top1"].values())
     assert "skipped" in res["tu_berlin"]
     text = bench.markdown({"mirror": {"toy": res}})

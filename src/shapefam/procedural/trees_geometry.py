@@ -464,7 +464,7 @@ class _Grower:
             self.out.leaf_group.append(0)
 
 
-# Parameters whose sign means left (<0) or right (>0): negated when a tree grows mirrored.
+# Parameters whose sign picks a side (left or right): negated when a tree grows mirrored.
 SIDED_PARAMETERS = ("trunk_lean", "light")
 
 
