@@ -67,3 +67,26 @@ def test_human_gallery_on_tu_berlin_trees(tmp_path, tree_model, shared_data):
                             models={"trees": tree_model}, data_root=shared_data)
     assert summary["rulesets"]["trees"]["categories"] == list(CATEGORIES["trees"])
     assert (tmp_path / "index.html").is_file()
+
+
+def test_build_seed_redraws_the_suggestions_but_not_the_random_baseline(tmp_path, tree_model):
+    from PIL import Image
+
+    items = [("trees", p.stem, np.asarray(Image.open(p).convert("L")))
+             for p in example_sketches()["trees"][:2]]
+
+    def rows(out, **kw):
+        suggestions_page(items, out, title="t", models={"trees": tree_model}, random_pool=3, **kw)
+        return json.loads((out / "agreement.json").read_text())["sketches"]
+
+    def scores(rows_, key="best_of_k"):
+        return np.array([r[key] for r in rows_])
+
+    default, zero, one = rows(tmp_path / "d"), rows(tmp_path / "0", build_seed=0), rows(tmp_path / "1", build_seed=1)
+    # (scores agree to float32 rounding: the network's arithmetic may run in another order)
+    assert np.allclose(scores(default), scores(zero), rtol=0, atol=1e-6)
+    # the same parameters grown from another seed: another tree, another score
+    picks = [[(s["discrete"], s["rank"]) for s in r["suggestions"]] for r in zero]
+    assert picks == [[(s["discrete"], s["rank"]) for s in r["suggestions"]] for r in one]
+    assert np.abs(scores(zero) - scores(one)).max() > 1e-4
+    assert np.allclose(scores(zero, "random_best_of_k"), scores(one, "random_best_of_k"), rtol=0, atol=1e-6)

@@ -139,9 +139,14 @@ def _nearest_training(index, sketch_img: np.ndarray, k: int = 3) -> list[np.ndar
 def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os.PathLike, *,
                      title: str, k: int = 3, size: int = 96, retrieval_root=None,
                      random_pool: int = 24, seed: int = 0, models: dict | None = None,
-                     note: str = "") -> dict:
+                     note: str = "", build_seed: int = 0) -> dict:
     """Suggestions for ``items`` = [(rule set, group name, sketch image), ...]: writes row
-    pictures and ``index.html`` to ``out_dir`` and returns the agreement summary."""
+    pictures and ``index.html`` to ``out_dir`` and returns the agreement summary.
+
+    ``build_seed`` is the seed each suggestion is built and drawn with (a tree's growth
+    depends on it): averaging the agreement over a few tells a network's change from the
+    drawings' own variation, which moves the score by about 0.001 for trees. The random
+    baseline's pool stays at seed 0."""
     from shapefam.sketch2pm.suggest import Suggester
     from shapefam.viz import write_gallery_page
     from shapefam.viz.images import save_png
@@ -173,7 +178,7 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
         suggestions = sug.suggest(img, k)
         drawings, previews, labels, scores = [], [], [], []
         for s in suggestions:
-            d, p, raw = draw.get(s.params)
+            d, p, raw = draw.get(s.params, build_seed)
             drawings.append(raw)
             previews.append(p)
             scores.append(chamfer_distance(sketch, d))
@@ -222,9 +227,11 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
 
 
 def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: int = 0,
-                  data_root=None, retrieval_root=None, rulesets=None, models=None) -> dict:
+                  data_root=None, retrieval_root=None, rulesets=None, models=None,
+                  build_seed: int = 0) -> dict:
     """Run the shipped models on TU-Berlin sketches of the categories in :data:`CATEGORIES`
-    (``per_category`` random sketches each) and write ``out_dir/index.html``."""
+    (``per_category`` random sketches each) and write ``out_dir/index.html``; ``build_seed``
+    as in :func:`suggestions_page`."""
     from shapefam.datasets import tu_berlin
     from shapefam.sketch2pm.suggest import shipped_models
 
@@ -248,6 +255,7 @@ def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: in
         raise InputError("no sketches to run (no models or no matching categories)")
     return suggestions_page(items, out_dir, title="Human sketches (TU-Berlin) -> shape suggestions",
                             retrieval_root=retrieval_root, seed=seed, models=models,
+                            build_seed=build_seed,
                             note="Each row: a TU-Berlin sketch, then the top-3 suggestions as line "
                                  "drawings from the same view (top) and shaded previews (bottom).")
 
