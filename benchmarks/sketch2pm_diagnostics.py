@@ -1,4 +1,4 @@
-"""What limits the sketch -> parameters accuracy? Seven measurements.
+"""What limits the sketch -> parameters accuracy? Eight measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
@@ -7,6 +7,7 @@
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
     python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
     python benchmarks/sketch2pm_diagnostics.py --work WORK mirror --ruleset trees   # handedness?
+    python benchmarks/sketch2pm_diagnostics.py real-pair --ruleset trees --a OLD.pt --b NEW.pt   # real sketches
 
 * ``step-rate``: the regression trunk (compact backbone, no dropout, no augmentation) fitting the
   first 200 training sketches of WORK/containers/train for 1000 AdamW steps (batch 8) at several
@@ -32,6 +33,11 @@
   probabilities averaged; then on the rule set's TU-Berlin categories (all their sketches) the
   share whose top-1 changes under the mirror, beside a 3-degree tilt either way (a change no
   reader should care about either) for scale.
+* ``real-pair``: two networks (``--a``, ``--b``) on the same TU-Berlin sketches of the rule
+  set's categories (``--per-category`` each, the gallery's pick), each suggestion built and
+  drawn at several build seeds and the agreement averaged (one seed's drawings move the score
+  by about 0.001): the paired mean difference with a bootstrap interval, per category, and how
+  many top-1 picks differ. The check a candidate network passes before it ships.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -462,6 +468,49 @@ def cmd_mirror(args) -> dict:
     return out
 
 
+def paired_agreement(a: np.ndarray, b: np.ndarray, *, rounds: int = 10000, seed: int = 0) -> dict:
+    """Paired comparison of two networks' agreement scores on the same sketches (rows: sketches,
+    lower is better): mean of each, mean difference b - a with a 95% bootstrap interval, and
+    how many sketches got worse or better."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    rng = np.random.default_rng(seed)
+    boots = d[rng.integers(0, len(d), (rounds, len(d)))].mean(1)
+    return {"a": float(np.mean(a)), "b": float(np.mean(b)), "diff": float(d.mean()),
+            "interval": [float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))],
+            "worse": int((d > 0).sum()), "better": int((d < 0).sum()), "sketches": int(len(d))}
+
+
+def cmd_real_pair(args) -> dict:
+    """Two networks on the same TU-Berlin sketches: agreement (best of top 3) averaged over
+    build seeds, paired, per category, and how often the top-1 family differs."""
+    import tempfile
+
+    from shapefam.sketch2pm.human_gallery import human_gallery
+
+    scores, tops, groups = {}, {}, None
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, model in (("a", args.a), ("b", args.b)):
+            runs = []
+            for s in args.seeds:
+                out = Path(tmp) / f"{name}{s}"
+                human_gallery(out, per_category=args.per_category, rulesets=[args.ruleset],
+                              models={args.ruleset: model}, data_root=args.data, build_seed=s)
+                runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
+            scores[name] = np.mean([[r["best_of_k"] for r in run] for run in runs], 0)
+            tops[name] = [json.dumps(r["suggestions"][0]["discrete"], sort_keys=True) for r in runs[0]]
+            groups = [r["group"] for r in runs[0]]
+    res = {"ruleset": args.ruleset, "model_a": getattr(args, "label_a", None) or str(args.a),
+           "model_b": getattr(args, "label_b", None) or str(args.b), "seeds": list(args.seeds),
+           **paired_agreement(scores["a"], scores["b"]),
+           "top1_changed": int(sum(x != y for x, y in zip(tops["a"], tops["b"]))),
+           "categories": {g: {"sketches": int(sum(x == g for x in groups)),
+                              "a": float(np.mean([v for v, x in zip(scores["a"], groups) if x == g])),
+                              "b": float(np.mean([v for v, x in zip(scores["b"], groups) if x == g]))}
+                          for g in dict.fromkeys(groups)}}
+    print(res)
+    return res
+
+
 def _pct(v) -> str:
     return f"{100 * v:.1f}%"
 
@@ -562,6 +611,18 @@ def markdown(res: dict) -> str:
                       f"{_pct(c['tilt +3'])} / {_pct(c['tilt -3'])} when tilted by 3 degrees either way.", ""]
         elif tb:
             lines += [f"TU-Berlin skipped: {tb['skipped']}", ""]
+    for r, d in res.get("real_pair", {}).items():
+        lo, hi = d["interval"]
+        lines += [f"## Two networks on real sketches, {r} (`real-pair`)", "",
+                  f"A: {d['model_a']}; B: {d['model_b']}. {d['sketches']} TU-Berlin sketches, each suggestion "
+                  f"built at seeds {', '.join(map(str, d['seeds']))} and the agreement (best of top 3, "
+                  "lower is better) averaged.", "",
+                  "| category | sketches | A | B |", "|---|---|---|---|"]
+        lines += [f"| {g} | {c['sketches']} | {c['a']:.4f} | {c['b']:.4f} |" for g, c in d["categories"].items()]
+        lines += [f"| all | {d['sketches']} | {d['a']:.4f} | {d['b']:.4f} |", "",
+                  f"B - A: {d['diff']:+.4f} (95% bootstrap interval {lo:+.4f} to {hi:+.4f}); B worse on "
+                  f"{d['worse']}, better on {d['better']}; top-1 (build seed {d['seeds'][0]}) differs on "
+                  f"{d['top1_changed']}.", ""]
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -607,13 +668,25 @@ def main(argv=None) -> None:
     p.add_argument("--data", default=None,
                    help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
     p.set_defaults(func=cmd_mirror, key="mirror")
+    p = sub.add_parser("real-pair", help="two networks on the same TU-Berlin sketches, paired")
+    p.add_argument("--ruleset", default="trees")
+    p.add_argument("--a", required=True, help="the first network checkpoint (e.g. the shipped one)")
+    p.add_argument("--b", required=True, help="the second network checkpoint")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3],
+                   help="build seeds the suggestions are drawn at (the score is averaged)")
+    p.add_argument("--label-a", help="what the report calls network A (default: its path)")
+    p.add_argument("--label-b", help="what the report calls network B (default: its path)")
+    p.add_argument("--per-category", type=int, default=80)
+    p.add_argument("--data", default=None,
+                   help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
+    p.set_defaults(func=cmd_real_pair, key="real_pair")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    if args.key in ("lookalikes", "confusions", "mirror"):   # one entry per rule set
+    if args.key in ("lookalikes", "confusions", "mirror", "real_pair"):   # one entry per rule set
         results.setdefault(args.key, {})[args.ruleset] = args.func(args)
     else:
         results[args.key] = args.func(args)

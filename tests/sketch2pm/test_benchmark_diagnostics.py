@@ -125,3 +125,28 @@ def test_mirror_reads_test_a_as_drawn_and_mirrored_and_skips_missing_real_sketch
     assert "skipped" in res["tu_berlin"]
     text = bench.markdown({"mirror": {"toy": res}})
     assert "Does a mirror image read alike? toy" in text and "TU-Berlin skipped" in text
+
+
+def test_paired_agreement_reports_the_difference_its_interval_and_the_counts(bench):
+    a = np.array([0.03, 0.02, 0.04, 0.05])
+    b = a + np.array([0.01, -0.005, 0.0, 0.002])
+    res = bench.paired_agreement(a, b, rounds=2000)
+    assert np.isclose(res["diff"], np.mean(b - a)) and np.isclose(res["a"] + res["diff"], res["b"])
+    assert res["interval"][0] <= res["diff"] <= res["interval"][1]
+    assert (res["worse"], res["better"], res["sketches"]) == (2, 1, 4)
+    same = bench.paired_agreement(a, a, rounds=100)
+    assert same["diff"] == 0 and same["interval"] == [0.0, 0.0] and same["worse"] == same["better"] == 0
+
+
+def test_real_pair_of_a_network_with_itself_changes_nothing(bench, tmp_path, shared_data):
+    from test_suggest import random_checkpoint
+
+    model = random_checkpoint("trees", tmp_path / "trees.pt")
+    args = argparse.Namespace(ruleset="trees", a=str(model), b=str(model), seeds=[0, 1],
+                              per_category=1, data=str(shared_data))
+    res = bench.cmd_real_pair(args)
+    # one sketch per category, the same network twice: identical scores, nothing changed
+    assert res["sketches"] == 3 and set(res["categories"]) == {"tree", "palm tree", "potted plant"}
+    assert res["diff"] == 0 and res["top1_changed"] == 0 and res["a"] == res["b"] > 0
+    text = bench.markdown({"real_pair": {"trees": res}})
+    assert "Two networks on real sketches, trees" in text and "| palm tree | 1 |" in text
