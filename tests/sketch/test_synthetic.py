@@ -6,7 +6,8 @@ from shapefam.errors import InputError
 from shapefam.procedural import get_ruleset
 from shapefam.sketch.synthetic import (SketchConfig, SketchGenerator, VariantSpec, erode_ink,
                                        fit_to_square, plan_variants, rasterize_polygons,
-                                       rasterize_with_crown_outline, symmetric_group_sizes)
+                                       rasterize_with_crown_outline, rasterize_with_frond_outlines,
+                                       symmetric_group_sizes)
 
 ALL = SketchConfig(variants_per_shape=None)
 
@@ -153,6 +154,47 @@ def test_crown_outlines_only_change_the_chosen_drawings(tree_sketches):
         SketchConfig(crown_outline_p=1.5)
     with pytest.raises(InputError, match="crown_closing"):
         SketchConfig(crown_closing=(0.05, 0.01))
+
+
+def test_frond_outlines_close_each_frond_on_its_own_in_alternating_tones():
+    # a trunk (group 0) and two fronds (groups 1, 2) of two leaflets each, 3 units apart
+    trunk = np.array([[12, 0], [14, 0], [14, 20], [12, 20]], float)
+    leaflet = lambda x, y: np.array([[x, y], [x + 3, y], [x + 3, y + 3], [x, y + 3]], float)  # noqa: E731
+    leaves = [leaflet(0, 22), leaflet(6, 22), leaflet(17, 22), leaflet(23, 22)]
+    lo, hi = np.array([0.0, 0.0]), np.array([26.0, 26.0])
+    img = rasterize_with_frond_outlines([trunk], [0], leaves, [1, 1, 2, 2], lo, hi, 64, 5)
+    scale, c, half = 64 / 28.6, np.array([13.0, 13.0]), 14.3  # the frame: 5 % margin
+    px = lambda x, y: (int(64 - (y - c[1] + half) * scale), int((x - c[0] + half) * scale))  # noqa: E731
+    gap1, gap2 = img[px(4.5, 23.5)], img[px(21.5, 23.5)]   # between each frond's two leaflets
+    assert abs(gap1 - 0.3) < 0.02 and abs(gap2 - 0.5) < 0.02   # closed, one tone per frond
+    assert img[px(13, 5)] < 0.1                               # the trunk as it was
+    assert img[px(13, 23.5)] > 0.9                            # the fronds did not merge
+    # a trunk's own leaves (coconuts) are drawn over the fronds as they are
+    nut = np.array([[5, 22.5], [5.5, 22.5], [5.5, 23], [5, 23]], float)
+    with_nut = rasterize_with_frond_outlines([trunk], [0], leaves + [nut], [1, 1, 2, 2, 0], lo, hi, 64, 5)
+    assert with_nut.min() <= img.min()
+
+
+def test_frond_outlines_change_only_palm_drawings(artifacts):
+    from shapefam.viz.images import contact_sheet, save_png
+
+    rs = get_ruleset("trees")
+    cfg = dict(image_size=128, render_size=256, variants_per_shape=1)
+    plain, fronded = SketchGenerator(rs, SketchConfig(**cfg)), SketchGenerator(rs, SketchConfig(**cfg, frond_outline_p=1.0))
+    images, captions = [], []
+    for family, palm in (("palm", True), ("coconut_palm", True), ("oak", False)):
+        p = rs.sample(np.random.default_rng(3))
+        p["family"] = family
+        a, b = plain.sketches(p, seed=3)[0], fronded.sketches(p, seed=3)[0]
+        assert (b.provenance["frond_closing_px"] > 0) == palm and a.provenance["frond_closing_px"] == 0
+        assert np.array_equal(a.image, b.image) != palm
+        images += [a.image, b.image]
+        captions += [family, "fronds outlined" if palm else "unchanged"]
+    save_png(artifacts / "sketch_palm_fronds.png", contact_sheet(images, columns=6, captions=captions))
+    with pytest.raises(InputError, match="frond_outline_p"):
+        SketchConfig(frond_outline_p=-0.1)
+    with pytest.raises(InputError, match="frond_closing"):
+        SketchConfig(frond_closing=(0.0, 0.01))
 
 
 def test_contact_sheet(container_sketches, tree_sketches, artifacts):

@@ -64,6 +64,12 @@ def test_a_resumed_generation_adds_only_the_missing_shapes(tmp_path):
     assert first["train"] + first["test_a"] == 4 and more["train"] + more["test_a"] == 7
     ids = SketchDataset(tmp_path / "train").shape_id.tolist()
     assert sorted(ids) == [1, 2, 3, 4, 6]  # seeds 0 and 5 are test set (a)
+    # drawn another way, the new rows would not match the stored ones: refused, nothing written
+    with pytest.raises(InputError, match="frond_outline_p") as exc:
+        generate_datasets("trees", tmp_path, DatasetPlan(shapes=9, human_shapes=0, variants=1, image_size=48,
+                                                         shard_size=2, frond_outline_p=0.5), parts=("train",))
+    assert exc.value.field == "metadata.plan.frond_outline_p" and "manifest.json" in str(exc.value.path)
+    assert sorted(SketchDataset(tmp_path / "train").shape_id.tolist()) == [1, 2, 3, 4, 6]
 
 
 def test_resample_keeps_labels(tree_data, tmp_path):

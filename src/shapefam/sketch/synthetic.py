@@ -29,7 +29,10 @@ filled silhouette by 1, 2 or 3 pixels (at ``render_size``) before edge detection
 analogue of contraction: it thins branches and shrinks leaf clusters. With
 ``crown_outline_p > 0`` a drawing may also merge the leaves into one mass (a morphological
 closing) before edge detection: the crown becomes a cloud-like outline, the way people draw
-trees, instead of hundreds of leaf edges.
+trees, instead of hundreds of leaf edges. With ``frond_outline_p > 0`` a palm's drawing (a
+family whose limbs are fronds at the crown) may instead close each frond on its own and fill
+neighbouring fronds in two tones: every frond becomes one long outline radiating from the top of
+the trunk, the way people draw palms, instead of a busy ball of leaflet edges.
 
 Cost: the line drawer's set-up (curvature) dominates. The uncontracted half variant reuses the
 original's (:meth:`shapefam.render.lines.LineDrawer.restricted`: the removed halves are whole
@@ -95,6 +98,11 @@ class SketchConfig:
         docstring); 0 = never (every leaf edge drawn).
     crown_closing : (float, float)
         Range of the closing radius, as a fraction of ``render_size``, drawn uniformly.
+    frond_outline_p : float
+        2D palms: the chance that a drawing closes each frond into its own outline (see the
+        module docstring; it replaces a crown outline); 0 = never.
+    frond_closing : (float, float)
+        Range of the fronds' closing radius, as a fraction of ``render_size``.
     """
 
     image_size: int = 128
@@ -111,12 +119,15 @@ class SketchConfig:
     style_strength: float = 0.0
     crown_outline_p: float = 0.0
     crown_closing: tuple = (0.02, 0.05)
+    frond_outline_p: float = 0.0
+    frond_closing: tuple = (0.012, 0.025)
 
     def __post_init__(self):
         object.__setattr__(self, "contraction_levels", tuple(int(k) for k in self.contraction_levels))
         object.__setattr__(self, "erosion_px", tuple(int(k) for k in self.erosion_px))
         object.__setattr__(self, "line_kinds", tuple(self.line_kinds))
         object.__setattr__(self, "crown_closing", tuple(float(r) for r in self.crown_closing))
+        object.__setattr__(self, "frond_closing", tuple(float(r) for r in self.frond_closing))
         checks = [
             (isinstance(self.image_size, int) and 16 <= self.image_size <= 1024, "image_size", "in [16, 1024]"),
             (isinstance(self.render_size, int) and self.render_size >= self.image_size, "render_size",
@@ -138,6 +149,9 @@ class SketchConfig:
             (0 <= self.crown_outline_p <= 1, "crown_outline_p", "in [0, 1]"),
             (len(self.crown_closing) == 2 and 0 < self.crown_closing[0] <= self.crown_closing[1] <= 0.25,
              "crown_closing", "(low, high) with 0 < low <= high <= 0.25"),
+            (0 <= self.frond_outline_p <= 1, "frond_outline_p", "in [0, 1]"),
+            (len(self.frond_closing) == 2 and 0 < self.frond_closing[0] <= self.frond_closing[1] <= 0.25,
+             "frond_closing", "(low, high) with 0 < low <= high <= 0.25"),
         ]
         for ok, name, what in checks:
             if not ok:
@@ -393,10 +407,12 @@ class SketchGenerator:
     # -- 2D ----------------------------------------------------------------------------------
     def _sketches_2d(self, p, seed, rng, half_rng):
         from shapefam.procedural.trees import tree_geometry
+        from shapefam.procedural.trees_families import FAMILIES
         from shapefam.render.lines import canny_edges
 
         cfg = self.config
         geom = tree_geometry(p, seed)
+        palm = FAMILIES[p["family"]].crown_at_top
         limbs = sorted({g for g in list(geom.wood_group) + list(geom.leaf_group) if g != 0})
         has_half = len(limbs) >= 2
         plan = plan_variants(1, has_half, rng, cfg)
@@ -406,15 +422,27 @@ class SketchGenerator:
         lo, hi = geom.bounds()
         # its own stream: turning the crown outlines on leaves every other choice unchanged
         crown_rng = np.random.default_rng([int(seed), 0xC20A, 0])
+        frond_rng = np.random.default_rng([int(seed), 0xF20D, 0])  # the same for the fronds
         out = []
         for spec in plan:
-            wood = [w for w, g in zip(geom.wood, geom.wood_group) if spec.base == "original" or g not in removed]
-            leaves = [q for q, g in zip(geom.leaves, geom.leaf_group) if spec.base == "original" or g not in removed]
-            closing = 0
+            kept = [i for i, g in enumerate(geom.wood_group) if spec.base == "original" or g not in removed]
+            wood = [geom.wood[i] for i in kept]
+            kept_leaves = [i for i, g in enumerate(geom.leaf_group) if spec.base == "original" or g not in removed]
+            leaves = [geom.leaves[i] for i in kept_leaves]
+            closing = fronds = 0
             if cfg.crown_outline_p > 0 and crown_rng.random() < cfg.crown_outline_p:
                 closing = int(round(crown_rng.uniform(*cfg.crown_closing) * cfg.render_size))
-            filled = (rasterize_with_crown_outline(wood, leaves, lo, hi, cfg.render_size, closing)
-                      if closing else rasterize_polygons(wood, leaves, lo, hi, cfg.render_size))
+            if palm and cfg.frond_outline_p > 0 and frond_rng.random() < cfg.frond_outline_p:
+                fronds = max(1, int(round(frond_rng.uniform(*cfg.frond_closing) * cfg.render_size)))
+                closing = 0
+            if fronds:
+                filled = rasterize_with_frond_outlines(
+                    wood, [geom.wood_group[i] for i in kept], leaves,
+                    [geom.leaf_group[i] for i in kept_leaves], lo, hi, cfg.render_size, fronds)
+            elif closing:
+                filled = rasterize_with_crown_outline(wood, leaves, lo, hi, cfg.render_size, closing)
+            else:
+                filled = rasterize_polygons(wood, leaves, lo, hi, cfg.render_size)
             if spec.contraction:
                 r = cfg.erosion_px[cfg.contraction_levels.index(spec.contraction)]
                 filled = erode_ink(filled, r)
@@ -422,7 +450,7 @@ class SketchGenerator:
             if cfg.line_width > 1.5:
                 edges = _widen(edges, cfg.line_width)
             extra = {"removed_limbs": sorted(removed) if spec.base == "half" else [],
-                     "crown_closing_px": closing}
+                     "crown_closing_px": closing, "frond_closing_px": fronds}
             out.append((spec, edges, extra))
         return out
 
@@ -467,6 +495,29 @@ def rasterize_with_crown_outline(wood, leaves, lo, hi, size: int, radius: int, *
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
     closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
     image[closed > 0] = leaf_tone
+    return image
+
+
+def rasterize_with_frond_outlines(wood, wood_groups, leaves, leaf_groups, lo, hi, size: int,
+                                  radius: int, *, tones=(0.3, 0.5)) -> np.ndarray:
+    """:func:`rasterize_polygons` for a palm, each frond (a limb group other than the trunk's,
+    0: its rachis and leaflets) closed into one mass of ``radius`` pixels, in turn over the
+    trunk, with neighbouring fronds in alternating ``tones`` so that edge detection draws
+    where one frond crosses another. The trunk's own leaves (a coconut palm's nuts) are drawn
+    over the fronds as they are."""
+    image = rasterize_polygons([w for w, g in zip(wood, wood_groups) if g == 0], [], lo, hi, size)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    groups = sorted({int(g) for g in list(wood_groups) + list(leaf_groups) if g != 0})
+    for n, g in enumerate(groups):
+        parts = [q for q, gg in zip(leaves, leaf_groups) if gg == g]
+        parts += [w for w, gg in zip(wood, wood_groups) if gg == g]
+        mask = (rasterize_polygons([], parts, lo, hi, size) < 0.5).astype(np.uint8)
+        closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        image[closed > 0] = tones[n % len(tones)]
+    nuts = [q for q, g in zip(leaves, leaf_groups) if g == 0]
+    if nuts:
+        over = rasterize_polygons([], nuts, lo, hi, size)
+        image = np.where(over < 0.99, over, image).astype(np.float32)
     return image
 
 

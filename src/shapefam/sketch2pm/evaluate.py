@@ -17,6 +17,7 @@ relative regression error over the applicable continuous parameters.
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
 import time
@@ -61,6 +62,7 @@ class DatasetPlan:
     shard_size: int = 256
     front_view_only: bool = False  # draw 3D shapes from their first canonical view only
     crown_outline_p: float = 0.0   # 2D trees: share of drawings with closed crown outlines
+    frond_outline_p: float = 0.0   # 2D palms: share of drawings with each frond outlined
 
     def __post_init__(self):
         if self.shapes < 0 or self.human_shapes < 0 or self.variants < 1 or self.image_size < 32:
@@ -131,6 +133,10 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
     if plan.front_view_only:
         rs = FrontView(rs)
     out = Path(out_dir)
+    folders = {"train": ("train", "test_a"), "human": ("test_b",)}
+    for part in parts:
+        for name in folders.get(part, ()):
+            _check_same_drawing_plan(out / name, plan)
     counts = {}
     with make_executor(workers=int(workers)) as executor:
         if "train" in parts:
@@ -150,6 +156,31 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
                     w.add_shape(seed, rows)
             counts["test_b"] = w.num_rows
     return counts
+
+
+# plan fields a resumed build may change: how many shapes, not how they are drawn
+_RESUMABLE_FIELDS = ("shapes", "human_shapes", "shard_size")
+
+
+def _check_same_drawing_plan(part_dir: Path, plan: DatasetPlan) -> None:
+    """Refuse to resume a dataset part drawn with another plan (a style option, the tilt...):
+    the new rows would be drawn differently from the stored ones. Fields an older manifest
+    lacks count as their defaults (they did not exist, so the old build drew that way)."""
+    manifest = part_dir / "manifest.json"
+    if not manifest.is_file():
+        return
+    stored = json.loads(manifest.read_text()).get("metadata", {}).get("plan")
+    if stored is None:
+        return
+    defaults = DatasetPlan().__dict__
+    for key, value in plan.__dict__.items():
+        if key in _RESUMABLE_FIELDS:
+            continue
+        before = stored.get(key, defaults[key])
+        if before != value:
+            raise InputError(f"the stored sketches were drawn with {key}={before!r}, this build "
+                             f"asks for {value!r}: draw into a new folder", path=manifest,
+                             field=f"metadata.plan.{key}")
 
 
 CHUNK = 8  # shapes per worker task: large enough to amortize a task, small enough to lose little
@@ -183,10 +214,11 @@ def _generator(ruleset: str, plan: DatasetPlan, style: str):
     if style == "human":
         cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
                            variants_per_shape=1, style_strength=plan.human_style,
-                           crown_outline_p=plan.crown_outline_p)
+                           crown_outline_p=plan.crown_outline_p, frond_outline_p=plan.frond_outline_p)
     else:
         cfg = SketchConfig(image_size=size, render_size=plan.render_size,
-                           variants_per_shape=plan.variants, crown_outline_p=plan.crown_outline_p)
+                           variants_per_shape=plan.variants, crown_outline_p=plan.crown_outline_p,
+                           frond_outline_p=plan.frond_outline_p)
     return rs, SketchGenerator(rs, cfg)
 
 
@@ -346,12 +378,15 @@ def _main(argv=None) -> None:
     ap.add_argument("--crown-outlines", type=float, default=0.0, metavar="P",
                     help="2D trees: share of drawings whose leaves are closed into one crown "
                          "outline (default 0)")
+    ap.add_argument("--frond-outlines", type=float, default=0.0, metavar="P",
+                    help="2D palms: share of drawings with each frond closed into its own "
+                         "outline (default 0)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     cv2.setNumThreads(1)
     plan = DatasetPlan(shapes=args.shapes, human_shapes=args.human_shapes, variants=args.variants,
                        image_size=args.image_size, front_view_only=args.front_view_only,
-                       crown_outline_p=args.crown_outlines)
+                       crown_outline_p=args.crown_outlines, frond_outline_p=args.frond_outlines)
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     t = time.time()
     counts = generate_datasets(args.ruleset, args.out, plan, deadline=deadline,
