@@ -676,6 +676,8 @@ def main(argv=None) -> None:
                    help="build seeds the suggestions are drawn at (the score is averaged)")
     p.add_argument("--label-a", help="what the report calls network A (default: its path)")
     p.add_argument("--label-b", help="what the report calls network B (default: its path)")
+    p.add_argument("--name", help="the report's entry (default: the rule set; give another to "
+                                  "keep an earlier comparison of the same rule set)")
     p.add_argument("--per-category", type=int, default=80)
     p.add_argument("--data", default=None,
                    help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
@@ -687,7 +689,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     results = _load()
     if args.key in ("lookalikes", "confusions", "mirror", "real_pair"):   # one entry per rule set
-        results.setdefault(args.key, {})[args.ruleset] = args.func(args)
+        entry = getattr(args, "name", None) or args.ruleset
+        results.setdefault(args.key, {})[entry] = args.func(args)
     else:
         results[args.key] = args.func(args)
     _save(results)
