@@ -688,7 +688,7 @@ def main(argv=None) -> None:
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    if args.key in ("lookalikes", "confusions", "mirror", "real_pair"):   # one entry per rule set
+    if args.key in ("lookalikes", "confusions", "mirror", "real_pair"):   # one entry per rule set (or --name)
         entry = getattr(args, "name", None) or args.ruleset
         results.setdefault(args.key, {})[entry] = args.func(args)
     else:

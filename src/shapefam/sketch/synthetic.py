@@ -500,9 +500,9 @@ def rasterize_with_crown_outline(wood, leaves, lo, hi, size: int, radius: int, *
 
 def rasterize_with_frond_outlines(wood, wood_groups, leaves, leaf_groups, lo, hi, size: int,
                                   radius: int, *, tones=(0.3, 0.5)) -> np.ndarray:
-    """:func:`rasterize_polygons` for a palm, each frond (a limb group other than the trunk's,
-    0: its rachis and leaflets) closed into one mass of ``radius`` pixels, in turn over the
-    trunk, with neighbouring fronds in alternating ``tones`` so that edge detection draws
+    """:func:`rasterize_polygons` for a palm, each frond (a limb group other than the trunk's
+    group 0: its rachis and its leaflets) closed into one mass of ``radius`` pixels, in turn
+    over the trunk, with neighbouring fronds in alternating ``tones`` so that edge detection draws
     where one frond crosses another. The trunk's own leaves (a coconut palm's nuts) are drawn
     over the fronds as they are."""
     image = rasterize_polygons([w for w, g in zip(wood, wood_groups) if g == 0], [], lo, hi, size)
