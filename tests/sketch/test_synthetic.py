@@ -170,9 +170,11 @@ def test_frond_outlines_close_each_frond_on_its_own_in_alternating_tones():
     assert img[px(13, 5)] < 0.1                               # the trunk as it was
     assert img[px(13, 23.5)] > 0.9                            # the fronds did not merge
     # a trunk's own leaves (coconuts) are drawn over the fronds as they are
-    nut = np.array([[5, 22.5], [5.5, 22.5], [5.5, 23], [5, 23]], float)
+    # (placed in frond 2's closed gap, tone 0.5; a nut keeps the leaf tone 0.3)
+    nut = np.array([[20.5, 22.5], [22.5, 22.5], [22.5, 24.5], [20.5, 24.5]], float)
     with_nut = rasterize_with_frond_outlines([trunk], [0], leaves + [nut], [1, 1, 2, 2, 0], lo, hi, 64, 5)
-    assert with_nut.min() <= img.min()
+    assert abs(with_nut[px(21.5, 23.5)] - 0.3) < 0.02
+    assert with_nut[px(4.5, 23.5)] == img[px(4.5, 23.5)]      # elsewhere the same
 
 
 def test_frond_outlines_change_only_palm_drawings(artifacts):

@@ -150,3 +150,11 @@ def test_real_pair_of_a_network_with_itself_changes_nothing(bench, tmp_path, sha
     assert res["diff"] == 0 and res["top1_changed"] == 0 and res["a"] == res["b"] > 0
     text = bench.markdown({"real_pair": {"trees": res}})
     assert "Two networks on real sketches, trees" in text and "| palm tree | 1 |" in text
+    # another network: the category means, weighted by their counts, give the overall ones
+    other = random_checkpoint("trees", tmp_path / "other.pt", seed=1)
+    res2 = bench.cmd_real_pair(argparse.Namespace(**{**vars(args), "b": str(other)}))
+    assert np.isclose(res2["a"], res["a"]) and np.isclose(res2["diff"], res2["b"] - res2["a"])
+    for side in ("a", "b"):
+        weighted = sum(c["sketches"] * c[side] for c in res2["categories"].values()) / res2["sketches"]
+        assert np.isclose(weighted, res2[side])
+    assert res2["worse"] + res2["better"] <= res2["sketches"]
