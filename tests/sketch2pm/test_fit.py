@@ -32,6 +32,20 @@ def test_drawer_draws_like_the_training_pipeline(containers):
     assert np.array_equal(ours[0], line_drawing(containers, p, size=96))
 
 
+def test_suggestions_draw_palms_with_frond_outlines():
+    from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
+    from shapefam.sketch2pm.preprocess import preprocess_sketch
+
+    trees = get_ruleset("trees")
+    plain = SketchGenerator(trees, SketchConfig(image_size=192, render_size=256, variants_per_shape=1))
+    for family, palm in (("palm", True), ("oak", False)):
+        p = trees.sample(np.random.default_rng(5), {"family": family})
+        ours = line_drawing(trees, p, seed=5, size=96)
+        assert np.array_equal(ours, preprocess_sketch(plain.sketches(p, seed=5)[0].image, 96)) != palm
+        # the fit draws what the suggestion's preview shows
+        assert np.array_equal(SketchDrawer(trees, 96).draw(p, seed=5)[0], ours)
+
+
 def test_fit_lowers_the_distance_and_moves_only_free_parameters(containers):
     space = containers.space
     truth = vase_params(containers)

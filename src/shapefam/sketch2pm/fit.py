@@ -185,10 +185,12 @@ class SketchDrawer:
 
     def _draw_2d(self, p, seed):
         from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
+        from shapefam.sketch2pm.suggest import SUGGESTION_DRAWING
 
         gen = SketchGenerator(self.ruleset, SketchConfig(image_size=self._image_size,
                                                          render_size=RENDER_SIZE,
-                                                         variants_per_shape=1))
+                                                         variants_per_shape=1,
+                                                         **SUGGESTION_DRAWING))
         # the generator's drawing before it is fitted to the square
         sk = gen.sketches(p, seed=seed, return_drawings=True)
         if not sk:

@@ -530,15 +530,23 @@ class FrontView:
         return self._rs.canonical_views(params)[:1]
 
 
+# How a suggestion is drawn (its preview line drawing, the agreement score, the fit): as
+# people draw the shape. For a palm that is one outline per frond, not a ball of leaflet
+# edges; the training sets hold both styles (``--frond-outlines``).
+SUGGESTION_DRAWING = {"frond_outline_p": 1.0}
+
+
 def line_drawing(ruleset, params, seed: int = 0, size: int | None = 96) -> np.ndarray:
     """The synthetic line drawing of a shape from its first canonical view, normalized like a
-    user sketch: (size, size) uint8, 255 paper, 0 ink (the training sketches' pipeline).
-    ``size=None`` gives the drawing before stroke normalization (192 px, anti-aliased)."""
+    user sketch: (size, size) uint8, 255 paper, 0 ink (the training sketches' pipeline, with
+    :data:`SUGGESTION_DRAWING`). ``size=None`` gives the drawing before stroke normalization
+    (192 px, anti-aliased)."""
     from shapefam.sketch.synthetic import SketchConfig, SketchGenerator
     from shapefam.sketch2pm.preprocess import preprocess_sketch
 
     gen = SketchGenerator(FrontView(ruleset), SketchConfig(image_size=192, render_size=256,
-                                                           variants_per_shape=1))
+                                                           variants_per_shape=1,
+                                                           **SUGGESTION_DRAWING))
     sketches = gen.sketches(params, seed=seed)
     if not sketches:
         raise InputError("the shape's line drawing is empty", field="params")
