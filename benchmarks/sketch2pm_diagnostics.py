@@ -37,7 +37,9 @@
   set's categories (``--per-category`` each, the gallery's pick), each suggestion built and
   drawn at several build seeds and the agreement averaged (one seed's drawings move the score
   by about 0.001): the paired mean difference with a bootstrap interval, per category, and how
-  many top-1 picks differ. The check a candidate network passes before it ships.
+  many top-1 picks differ; what each network reads each category as (its most common top-1
+  values) and, with ``--track KEY=V1,V2``, how many sketches are read as one of those values.
+  The check a candidate network passes before it ships.
 
 Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand updates its part).
 """
@@ -46,6 +48,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -487,7 +490,8 @@ def cmd_real_pair(args) -> dict:
 
     from shapefam.sketch2pm.human_gallery import human_gallery
 
-    scores, tops, groups = {}, {}, None
+    scores, tops, reads, groups = {}, {}, {}, None
+    track = parse_track(getattr(args, "track", None))
     with tempfile.TemporaryDirectory() as tmp:
         for name, model in (("a", args.a), ("b", args.b)):
             runs = []
@@ -498,6 +502,7 @@ def cmd_real_pair(args) -> dict:
                 runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
             scores[name] = np.mean([[r["best_of_k"] for r in run] for run in runs], 0)
             tops[name] = [json.dumps(r["suggestions"][0]["discrete"], sort_keys=True) for r in runs[0]]
+            reads[name] = [[s["discrete"] for s in r["suggestions"]] for r in runs[0]]
             groups = [r["group"] for r in runs[0]]
     res = {"ruleset": args.ruleset, "model_a": getattr(args, "label_a", None) or str(args.a),
            "model_b": getattr(args, "label_b", None) or str(args.b), "seeds": list(args.seeds),
@@ -507,8 +512,30 @@ def cmd_real_pair(args) -> dict:
                               "a": float(np.mean([v for v, x in zip(scores["a"], groups) if x == g])),
                               "b": float(np.mean([v for v, x in zip(scores["b"], groups) if x == g]))}
                           for g in dict.fromkeys(groups)}}
+    for g, c in res["categories"].items():  # what each network reads the category's sketches as
+        rows = [i for i, x in enumerate(groups) if x == g]
+        for name in ("a", "b"):
+            firsts = Counter("+".join(reads[name][i][0].values()) for i in rows)
+            c[f"read_{name}"] = dict(firsts.most_common(4))
+            if track:
+                key, values = track
+                hits = [[d.get(key) in values for d in reads[name][i]] for i in rows]
+                c[f"tracked_{name}"] = {"top1": int(sum(h[0] for h in hits)),
+                                        "top3": int(sum(any(h) for h in hits))}
+    if track:
+        res["track"] = f"{track[0]}={','.join(track[1])}"
     print(res)
     return res
+
+
+def parse_track(text: str | None):
+    """``KEY=V1,V2``: a discrete parameter and the values whose readings ``real-pair`` counts."""
+    if not text:
+        return None
+    key, sep, values = text.partition("=")
+    if not sep or not key or not values:
+        raise SystemExit(f"--track: expected KEY=VALUE[,VALUE...], got {text!r}")
+    return key, values.split(",")
 
 
 def _pct(v) -> str:
@@ -623,6 +650,18 @@ def markdown(res: dict) -> str:
                   f"B - A: {d['diff']:+.4f} (95% bootstrap interval {lo:+.4f} to {hi:+.4f}); B worse on "
                   f"{d['worse']}, better on {d['better']}; top-1 (build seed {d['seeds'][0]}) differs on "
                   f"{d['top1_changed']}.", ""]
+        cats = d["categories"]
+        if all("read_a" in c for c in cats.values()):
+            words = lambda m: ", ".join(f"{k} {v}" for k, v in m.items())  # noqa: E731
+            lines += [f"Most common top-1 readings (build seed {d['seeds'][0]}):", "",
+                      "| category | A | B |", "|---|---|---|"]
+            lines += [f"| {g} | {words(c['read_a'])} | {words(c['read_b'])} |" for g, c in cats.items()]
+            lines.append("")
+        if "track" in d:
+            lines += [f"Sketches read as {d['track']} (top-1 / in the top 3): "
+                      + "; ".join(f"{g} A {c['tracked_a']['top1']} / {c['tracked_a']['top3']}, "
+                                  f"B {c['tracked_b']['top1']} / {c['tracked_b']['top3']}"
+                                  for g, c in cats.items()) + ".", ""]
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -679,6 +718,9 @@ def main(argv=None) -> None:
     p.add_argument("--name", help="the report's entry (default: the rule set; give another to "
                                   "keep an earlier comparison of the same rule set)")
     p.add_argument("--per-category", type=int, default=80)
+    p.add_argument("--track", metavar="KEY=V1,V2",
+                   help="also count, per category, the sketches read as one of these values of a "
+                        "discrete parameter (top-1 and in the top 3), e.g. family=palm,coconut_palm")
     p.add_argument("--data", default=None,
                    help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
     p.set_defaults(func=cmd_real_pair, key="real_pair")

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 from benchmark_scripts import load_benchmark
+from shapefam.procedural import get_ruleset
 
 
 @pytest.fixture(scope="module")
@@ -158,3 +159,16 @@ def test_real_pair_of_a_network_with_itself_changes_nothing(bench, tmp_path, sha
         weighted = sum(c["sketches"] * c[side] for c in res2["categories"].values()) / res2["sketches"]
         assert np.isclose(weighted, res2[side])
     assert res2["worse"] + res2["better"] <= res2["sketches"]
+    # readings: one top-1 reading per sketch; tracking every family counts every sketch
+    for c in res2["categories"].values():
+        assert sum(c["read_a"].values()) == sum(c["read_b"].values()) == c["sketches"]
+    families = list(get_ruleset("trees").space.discrete[0].values)
+    res3 = bench.cmd_real_pair(argparse.Namespace(**{**vars(args), "b": str(other), "seeds": [0],
+                                                     "track": "family=" + ",".join(families)}))
+    assert all(c["tracked_a"] == c["tracked_b"] == {"top1": 1, "top3": 1}
+               for c in res3["categories"].values())
+    none = bench.cmd_real_pair(argparse.Namespace(**{**vars(args), "seeds": [0], "track": "family=no_such"}))
+    assert all(c["tracked_a"] == {"top1": 0, "top3": 0} for c in none["categories"].values())
+    assert "read as family=no_such" in bench.markdown({"real_pair": {"trees": none}})
+    with pytest.raises(SystemExit, match="--track"):
+        bench.parse_track("family")
