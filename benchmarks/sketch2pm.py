@@ -552,14 +552,27 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
 # evaluation table
 
 
+def outputs_in_chunks(model, images: np.ndarray, chunk: int = 256):
+    """The network's output on a whole test set, a chunk at a time: one forward pass over
+    20000 sketches at 160 px holds about 16 GB of activations."""
+    import torch
+
+    from shapefam.sketch2pm.networks import ModelOutput
+    from shapefam.sketch2pm.train import images_to_input
+
+    parts = []
+    with torch.inference_mode():
+        for i in range(0, len(images), chunk):
+            parts.append(model(images_to_input(images[i:i + chunk], model.spec.image_size)))
+    return ModelOutput(torch.cat([o.continuous for o in parts]),
+                       [torch.cat([o.discrete[r] for o in parts]) for r in range(len(parts[0].discrete))])
+
+
 def per_parameter_errors(rs, model, test_sets: dict, train_dir: Path) -> dict:
     """Mean |pred - true| per continuous parameter (in range units) on each test set, beside
     the error of always predicting the parameter's training mean (what a network that learned
     nothing about it would score)."""
-    import torch
-
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.train import images_to_input
 
     tr = SketchDataset(train_dir)
     tb = tr.batch(np.arange(len(tr)))
@@ -568,8 +581,7 @@ def per_parameter_errors(rs, model, test_sets: dict, train_dir: Path) -> dict:
                      for j in range(tm.shape[1])])
     out = {}
     for part, b in test_sets.items():
-        with torch.inference_mode():
-            pred = model(images_to_input(b["images"], model.spec.image_size)).continuous.numpy()
+        pred = outputs_in_chunks(model, b["images"]).continuous.numpy()
         m = np.asarray(b["mask"], bool)
         rows = {}
         for j, p in enumerate(rs.space.continuous):
@@ -630,13 +642,11 @@ def cmd_eval(args) -> None:
                     trained_on[name] = json.loads(mj.read_text()).get("train_rows")
         from shapefam.sketch2pm.networks import discrete_probabilities
         from shapefam.sketch2pm.suggest import rank_combinations
-        from shapefam.sketch2pm.train import images_to_input
         for name, model in nets.items():
             t0 = time.time()
             res = {}
             for p, b in test_sets(model.spec.image_size).items():
-                with torch.inference_mode():
-                    o = model(images_to_input(b["images"], model.spec.image_size))
+                o = outputs_in_chunks(model, b["images"])
                 combos, _ = rank_combinations([q.numpy() for q in discrete_probabilities(o)], table, 3)
                 res[p] = evaluate_predictions(combos, o.continuous.numpy(), b, visible=visible)
             res["input_px"] = model.spec.image_size

@@ -180,3 +180,21 @@ def test_human_for_some_rule_sets_keeps_the_others_rows(bench, monkeypatch, tmp_
                                        rulesets=["trees"]))
     assert saved["human"]["rulesets"] == {"containers": {"ours": 1.0, "retrieval": 0.5}, "trees": {"ours": 3.0}}
     assert saved["human"]["gallery"] == "new"
+
+
+def test_eval_reads_a_test_set_in_chunks_as_in_one_pass(bench, tmp_path):
+    import numpy as np
+    import torch
+    from test_suggest import random_checkpoint
+
+    from shapefam.sketch2pm.suggest import load_network
+    from shapefam.sketch2pm.train import images_to_input
+
+    model = load_network(random_checkpoint("jewelry", tmp_path / "j.pt"))
+    images = np.random.default_rng(0).integers(0, 256, (7, 32, 32)).astype(np.uint8)
+    chunked = bench.outputs_in_chunks(model, images, chunk=3)
+    with torch.inference_mode():
+        whole = model(images_to_input(images, model.spec.image_size))
+    assert chunked.continuous.shape == whole.continuous.shape
+    assert torch.allclose(chunked.continuous, whole.continuous, atol=1e-5)
+    assert all(torch.allclose(a, b, atol=1e-4) for a, b in zip(chunked.discrete, whole.discrete))
