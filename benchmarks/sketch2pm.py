@@ -63,9 +63,12 @@ DATA_COMMANDS = {
                 "160 px (--image-size 160, one worker, 30.9 min beside another job); the kept "
                 "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
                 "35.5 min)"],
-    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 64000 --variants "
-                     "1 --human-shapes 150 --image-size 160 --workers 2   (rule set version 4: run "
-                     "first with --shapes 40000, 12.9 min on both cores, for the classifier it "
+    ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 100000 --variants "
+                     "1 --human-shapes 150 --image-size 160 --workers 2 --frond-outlines 0.5   (rule "
+                     "set version 4, half the palm drawings with each frond outlined; 37.2 min on "
+                     "both cores, the first 9 beside another job; the classifier it fine-tuned "
+                     "learned from the same command with --shapes 64000 and no --frond-outlines: run "
+                     "first with --shapes 40000, 12.9 min on both cores, for the classifier that one "
                      "fine-tuned (the same training command with --epochs 7, 27.8 min at 2 threads), "
                      "then resumed to 64000 with --parts train, 8.3 min; that classifier learned from "
                      "version 3's drawings of the first 40000 seeds: the same command, 14.1 min, and "
@@ -483,6 +486,8 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         f"{'front view only' if plan.get('front_view_only') else 'canonical views'}"
         + (f", {100 * plan['crown_outline_p']:.0f} % of the drawings with their leaves closed into "
            "one crown outline" if plan.get("crown_outline_p") else "")
+        + (f", {100 * plan['frond_outline_p']:.0f} % of the palm drawings with each frond "
+           "closed into its own outline" if plan.get("frond_outline_p") else "")
         + "), every image "
         "normalized by `preprocess_sketch` (the function user sketches go through). "
         "Shape seeds % 5 == 0 are held out as test set (a); test set (b) is new shapes drawn with "
