@@ -653,7 +653,7 @@ def markdown(res: dict) -> str:
         cats = d["categories"]
         if all("read_a" in c for c in cats.values()):
             words = lambda m: ", ".join(f"{k} {v}" for k, v in m.items())  # noqa: E731
-            lines += [f"Most common top-1 readings (build seed {d['seeds'][0]}):", "",
+            lines += ["Most common top-1 readings (the networks' own; no build seed changes them):", "",
                       "| category | A | B |", "|---|---|---|"]
             lines += [f"| {g} | {words(c['read_a'])} | {words(c['read_b'])} |" for g, c in cats.items()]
             lines.append("")
