@@ -490,7 +490,7 @@ def cmd_real_pair(args) -> dict:
 
     from shapefam.sketch2pm.human_gallery import human_gallery
 
-    scores, tops, reads, groups = {}, {}, {}, None
+    scores, reads, groups = {}, {}, None
     track = parse_track(getattr(args, "track", None))
     with tempfile.TemporaryDirectory() as tmp:
         for name, model in (("a", args.a), ("b", args.b)):
@@ -501,13 +501,12 @@ def cmd_real_pair(args) -> dict:
                               models={args.ruleset: model}, data_root=args.data, build_seed=s)
                 runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
             scores[name] = np.mean([[r["best_of_k"] for r in run] for run in runs], 0)
-            tops[name] = [json.dumps(r["suggestions"][0]["discrete"], sort_keys=True) for r in runs[0]]
             reads[name] = [[s["discrete"] for s in r["suggestions"]] for r in runs[0]]
             groups = [r["group"] for r in runs[0]]
     res = {"ruleset": args.ruleset, "model_a": getattr(args, "label_a", None) or str(args.a),
            "model_b": getattr(args, "label_b", None) or str(args.b), "seeds": list(args.seeds),
            **paired_agreement(scores["a"], scores["b"]),
-           "top1_changed": int(sum(x != y for x, y in zip(tops["a"], tops["b"]))),
+           "top1_changed": int(sum(x[0] != y[0] for x, y in zip(reads["a"], reads["b"]))),
            "categories": {g: {"sketches": int(sum(x == g for x in groups)),
                               "a": float(np.mean([v for v, x in zip(scores["a"], groups) if x == g])),
                               "b": float(np.mean([v for v, x in zip(scores["b"], groups) if x == g]))}
