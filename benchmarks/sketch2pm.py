@@ -80,8 +80,8 @@ DATA_COMMANDS = {
                      "the first version-3 families', before bare tree, chestnut, maple and oak were "
                      "changed: 15.5 min, and 19.2 min of training; that one from version 2's drawings "
                      "of them at 160 px (41.6 min, one worker) and, before, at 128 px (37 min); the "
-                     "kept regression branch from version 2's drawings at 96 px: the same command "
-                     "without --image-size, 21.4 min on both cores)"],
+                     "regression branch then retrained on this data, started from the classifier "
+                     "fine-tuned on it, as the thesis does)"],
     ("trees", 128): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
                      "--variants 1 --human-shapes 150 --image-size 128   (37 min wall time, "
                      "interrupted once and resumed, beside a training job; the 96 px network "
