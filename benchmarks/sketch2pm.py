@@ -466,6 +466,20 @@ def _grid_note(spec: dict) -> str:
             f"{grids[1]} x {grids[1]} (classification branch), ")
 
 
+def drawing_options(plan: dict) -> list[str]:
+    """The drawing choices of a dataset plan (its manifest's ``metadata.plan``) that change what
+    its sketches look like, in words: a figure measured on such drawings is not comparable with
+    one on plain drawings."""
+    words = []
+    if plan.get("crown_outline_p"):
+        words.append(f"{100 * plan['crown_outline_p']:.0f} % of the drawings with their leaves "
+                     "closed into one crown outline")
+    if plan.get("frond_outline_p"):
+        words.append(f"{100 * plan['frond_outline_p']:.0f} % of the palm drawings with each frond "
+                     "closed into its own outline")
+    return words
+
+
 def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
     cfg = ck["config"]
     final = metrics.get("final", {})
@@ -488,10 +502,7 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
         f"`shapefam.sketch2pm.evaluate.generate_datasets` ({ds.manifest['num_shapes']} training "
         f"shapes, {len(ds)} sketches, {plan.get('variants', '?')} variant(s) per shape, "
         f"{'front view only' if plan.get('front_view_only') else 'canonical views'}"
-        + (f", {100 * plan['crown_outline_p']:.0f} % of the drawings with their leaves closed into "
-           "one crown outline" if plan.get("crown_outline_p") else "")
-        + (f", {100 * plan['frond_outline_p']:.0f} % of the palm drawings with each frond "
-           "closed into its own outline" if plan.get("frond_outline_p") else "")
+        + "".join(f", {words}" for words in drawing_options(plan))
         + "), every image "
         "normalized by `preprocess_sketch` (the function user sketches go through). "
         "Shape seeds % 5 == 0 are held out as test set (a); test set (b) is new shapes drawn with "
@@ -704,6 +715,10 @@ def cmd_eval(args) -> None:
             tr = SketchDataset(data_dir(w, "train", data_size))
             out["_data"]["train"] = len(tr)
             out["_data"]["train_shapes"] = tr.manifest["num_shapes"]
+        test_a = data_dir(w, "test_a", data_size) / "manifest.json"
+        if test_a.is_file():
+            plan = json.loads(test_a.read_text()).get("metadata", {}).get("plan", {})
+            out["_data"]["drawing"] = drawing_options(plan)
     results["meta"] = {"machine": platform.processor() or platform.machine(),
                        "python": platform.python_version(), "torch": torch.__version__,
                        "threads": args.threads, "limit": args.limit}
@@ -1084,7 +1099,9 @@ def markdown(results: dict) -> str:
         lines += [f"## {r}", "",
                   f"Training set in WORK: {d.get('train', '?')} sketches ({d.get('train_shapes', '?')} "
                   "shapes; each row's own count is in its 'train sketches' column); "
-                  f"test (a): {d.get('test_a', '?')}, test (b): {d.get('test_b', '?')} sketches. "
+                  f"test (a): {d.get('test_a', '?')}, test (b): {d.get('test_b', '?')} sketches"
+                  + (f"; the sets drawn with {' and '.join(d['drawing'])}" if d.get("drawing") else "")
+                  + ". "
                   f"Thesis: top-1 {100 * th['top1']:.1f}%, regression error "
                   f"{100 * th['regression_error']:.1f}%. Targets: (a) top-1 >= 97%, error <= 1.5%; "
                   "(b) top-3 >= 90%.", "",

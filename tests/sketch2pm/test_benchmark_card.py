@@ -198,3 +198,19 @@ def test_eval_reads_a_test_set_in_chunks_as_in_one_pass(bench, tmp_path):
     assert chunked.continuous.shape == whole.continuous.shape
     assert torch.allclose(chunked.continuous, whole.continuous, atol=1e-5)
     assert all(torch.allclose(a, b, atol=1e-4) for a, b in zip(chunked.discrete, whole.discrete))
+
+
+def test_results_table_says_when_its_test_drawings_are_not_plain(bench):
+    plan = {"crown_outline_p": 0.3, "frond_outline_p": 0.5, "variants": 1}
+    words = bench.drawing_options(plan)
+    assert words == ["30 % of the drawings with their leaves closed into one crown outline",
+                     "50 % of the palm drawings with each frond closed into its own outline"]
+    assert bench.drawing_options({"variants": 1, "crown_outline_p": 0.0}) == []
+
+    def header(data):
+        text = bench.markdown({"accuracy": {"trees": {"_data": data}}})
+        return next(q for q in text.splitlines() if q.startswith("Training set in WORK"))
+
+    counts = {"train": 8, "train_shapes": 8, "test_a": 2, "test_b": 1}
+    assert "the sets drawn with 30 % of the drawings" in header({**counts, "drawing": words})
+    assert "drawn with" not in header(counts)  # plain drawings, or a result from before
