@@ -180,6 +180,8 @@ def train_config(args):
                             classification_pool=args.classification_pool,
                             schedule=getattr(args, "schedule", "onecycle"),
                             augment=getattr(args, "augment", True),
+                            average_every=getattr(args, "average_every", 0),
+                            average_start=getattr(args, "average_start", 0),
                             augment_config=AugmentConfig(p_mirror=getattr(args, "mirror", 0.0)),
                             **pretrain)
 
@@ -438,7 +440,10 @@ def _training_settings(cfg: dict) -> str:
             + (f" (regression branch: {cfg['regression_dropout']})"
                if cfg.get("regression_dropout") is not None and "regression" not in kept else "")
             + f", batch {cfg['batch_size']}, augmentation {'on' if cfg.get('augment', True) else 'off'}"
-            + (f" (mirrored drawings {_mirror_share(cfg):.0%})" if _mirror_share(cfg) else "") + ", "
+            + (f" (mirrored drawings {_mirror_share(cfg):.0%})" if _mirror_share(cfg) else "")
+            + (f", weights averaged every {cfg['average_every']} steps from epoch "
+               f"{cfg.get('average_start', 0) + 1} of a phase (stochastic weight averaging; each "
+               "epoch judged by the mean)" if cfg.get("average_every") else "") + ", "
             f"up to {cfg['epochs']} epochs per phase (patience {cfg['patience']}"
             + (f"; the kept {' and '.join(kept)} branch: as trained for the previous network"
                if kept else "") + "), ")
@@ -527,6 +532,8 @@ def _model_card(ruleset, arch, ck, metrics, ev, ds, nbytes, args) -> str:
            if cfg.get("select_classification_by") == "top1" else "")
         + ("" if cfg.get("augment", True) else " --no-augment")
         + (f" --mirror {_mirror_share(cfg)}" if _mirror_share(cfg) else "")
+        + (f" --average-every {cfg['average_every']} --average-start {cfg.get('average_start', 0)}"
+           if cfg.get("average_every") else "")
         + (" --init-from PREVIOUS_MODEL.pt --phases " + " ".join(cfg.get("phases") or ())
            if cfg.get("init_checkpoint") else "")
         + (" --pretrain-path TU_BERLIN.pt" if cfg.get("pretrain") == "tu-berlin" else "")
@@ -1214,6 +1221,11 @@ def main(argv=None) -> None:
                    help="step-rate schedule (constant: no warm-up, for fine-tuning with --init-from)")
     p.add_argument("--no-augment", dest="augment", action="store_false",
                    help="train on the drawings as they are (no affine, stroke or gap jitter)")
+    p.add_argument("--average-every", type=int, default=0, metavar="STEPS",
+                   help="stochastic weight averaging: average the weights every STEPS steps and "
+                        "judge and keep each epoch by the mean (0: off)")
+    p.add_argument("--average-start", type=int, default=0, metavar="EPOCH",
+                   help="first epoch (0-based, per phase) whose weights join the mean")
     p.add_argument("--mirror", type=float, default=0.0,
                    help="share of training drawings mirrored left to right (rule sets whose "
                         "shapes are mirror-symmetric in distribution: those with RuleSet.mirror_sided; no built-in one yet)")

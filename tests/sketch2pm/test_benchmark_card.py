@@ -214,3 +214,19 @@ def test_results_table_says_when_its_test_drawings_are_not_plain(bench):
     counts = {"train": 8, "train_shapes": 8, "test_a": 2, "test_b": 1}
     assert "the sets drawn with 30 % of the drawings" in header({**counts, "drawing": words})
     assert "drawn with" not in header(counts)  # plain drawings, or a result from before
+
+
+def test_card_names_weight_averaging_and_the_option_reaches_the_config(bench):
+    import argparse
+
+    text = bench._training_settings(dict(SETTINGS, average_every=100, average_start=1))
+    assert "weights averaged every 100 steps from epoch 2" in text
+    assert "averaged" not in bench._training_settings(dict(SETTINGS))
+    args = argparse.Namespace(ruleset="trees", arch="two_branch", size=160, epochs=4, patience=3,
+                              threads=2, seed=0, lr_classification=2e-4, lr_regression=0.003,
+                              batch_size=32, val_fraction=0.1, regression_dropout=0.0,
+                              regression_pool=None, classification_pool=None, pretrain_path=None,
+                              init_from="prev.pt", phases=["classification"], schedule="constant",
+                              average_every=100, average_start=1)
+    cfg = bench.train_config(args)
+    assert (cfg.average_every, cfg.average_start) == (100, 1)

@@ -66,12 +66,14 @@ def test_cli_train_sets_each_phase_step_rate_and_validation_share(toy_data, tmp_
     assert main(["-q", "train", "sketch2pm", "--ruleset", "toy", "--data", str(toy_data), "--out",
                  str(out), "--epochs", "1", "--image-size", "32", "--batch-size", "16",
                  "--threads", "1", "--lr", "0.01", "--lr-regression", "0.0005",
-                 "--val-fraction", "0.25", "--schedule", "constant", "--no-augment"]) == 0
+                 "--val-fraction", "0.25", "--schedule", "constant", "--no-augment",
+                 "--average-every", "3"]) == 0
     cfg = json.loads((out / "config.json").read_text())
     # --lr sets both phases, a per-phase flag then overrides its own
     assert cfg["lr_classification"] == 0.01 and cfg["lr_regression"] == 0.0005
     assert cfg["val_fraction"] == 0.25
     assert cfg["schedule"] == "constant" and cfg["augment"] is False  # the fast preset's are onecycle, on
+    assert (cfg["average_every"], cfg["average_start"]) == (3, 0)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["val_rows"] > 0 and metrics["val_rows"] < metrics["train_rows"]
 

@@ -63,6 +63,11 @@ def register(subparsers) -> None:
     p.add_argument("--schedule", choices=("onecycle", "constant"),
                    help="step-rate schedule (default: the preset's; constant suits fine-tuning "
                         "with --init-from)")
+    p.add_argument("--average-every", type=int, metavar="STEPS",
+                   help="stochastic weight averaging: average the weights every STEPS steps and "
+                        "judge and keep each epoch by the mean (default 0: off)")
+    p.add_argument("--average-start", type=int, metavar="EPOCH",
+                   help="first epoch (0-based, per phase) whose weights join the mean")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/last.pt")
@@ -93,6 +98,8 @@ def run_sketch2pm(args) -> int:
     for key, value in (("epochs", args.epochs), ("batch_size", args.batch_size),
                        ("patience", args.patience), ("max_train_rows", args.max_train_rows),
                        ("augment", args.augment), ("schedule", args.schedule),
+                       ("average_every", args.average_every),
+                       ("average_start", args.average_start),
                        ("val_fraction", args.val_fraction),
                        ("select_classification_by", args.select_classification_by),
                        ("regression_image_size", args.regression_image_size),

@@ -64,6 +64,11 @@ class TrainConfig:
     init_checkpoint: str | None = None   # start from these weights (a run's best.pt or a shipped model)
     phases: tuple[str, ...] | None = None  # None: every phase of the architecture
     augment: bool = False
+    # stochastic weight averaging (shapefam.sketch2pm.averaging): every ``average_every`` steps
+    # from epoch ``average_start`` of each phase (0: the first) the weights join a running mean,
+    # and each epoch is judged and kept by that mean (training goes on from its own). 0: off.
+    average_every: int = 0
+    average_start: int = 0
     augment_config: AugmentConfig = field(default_factory=AugmentConfig)
     num_threads: int = 2
 
@@ -75,6 +80,8 @@ class TrainConfig:
             (self.schedule in ("constant", "onecycle"), "schedule", "constant or onecycle"),
             (self.epochs >= 1, "epochs", ">= 1"),
             (self.batch_size >= 1, "batch_size", ">= 1"),
+            (self.average_every >= 0, "average_every", ">= 0 (0: no weight averaging)"),
+            (self.average_start >= 0, "average_start", ">= 0"),
             (self.patience >= 1, "patience", ">= 1"),
             (self.select_classification_by in SELECT_CHOICES, "select_classification_by",
              f"one of {SELECT_CHOICES}"),

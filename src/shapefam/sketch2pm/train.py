@@ -15,6 +15,7 @@ weights of its best epoch.
 """
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
@@ -33,6 +34,7 @@ from shapefam.errors import InputError
 from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
 from shapefam.sketch.shards import SketchDataset, _atomic_write_bytes
 from shapefam.sketch2pm.augment import augment_batch, mirror_batch
+from shapefam.sketch2pm.averaging import WeightAverage, refresh_batch_norm
 from shapefam.sketch2pm.config import TrainConfig
 from shapefam.sketch2pm.losses import (discrete_metrics, log_loss, masked_squared_loss,
                                        regression_error)
@@ -379,6 +381,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
              "seconds": 0.0}
     gen = torch.Generator().manual_seed(config.seed)
     saved_opt = None
+    average = WeightAverage()
     if resume and last_path.exists():
         ck = load_checkpoint(last_path)
         if ck.get("spec") != spec.to_dict():
@@ -389,6 +392,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
         gen.set_state(ck["generator"])
         torch.set_rng_state(ck["torch_rng"])
         saved_opt = ck.get("optimizer")
+        average = WeightAverage.from_dict(ck.get("average"))
         log.info("resuming %s at phase %s epoch %d", out_dir, phases[min(state["phase_index"],
                  len(phases) - 1)], state["epoch"])
     steps = math.ceil(len(train_ds) / config.batch_size)
@@ -398,6 +402,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
         state["seconds"] = time.perf_counter() - t_run
         save_checkpoint(last_path, {**_model_payload(model, spec, config, ds), "state": state,
                                     "generator": gen.get_state(), "torch_rng": torch.get_rng_state(),
+                                    "average": average.to_dict() if average.count else None,
                                     "optimizer": None if opt is None else {
                                         "opt": opt.state_dict(),
                                         "sched": sched.state_dict() if sched else None}})
@@ -419,8 +424,19 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
                 sched.load_state_dict(saved_opt["sched"])
             saved_opt = None
         while state["epoch"] < config.epochs and state["bad"] < config.patience:
+            averaging = config.average_every > 0 and state["epoch"] >= config.average_start
             record = _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt,
-                                  sched, gen, steps, progress, state["epoch"], sided)
+                                  sched, gen, steps, progress, state["epoch"], sided,
+                                  average=average if averaging else None)
+            own_weights = None
+            if averaging and average.count:  # judge (and keep) the mean, train on from our own
+                own_weights = copy.deepcopy(model.state_dict())
+                _load_average(model, average, train_ds, spec, config, branches, params,
+                              seed=config.seed * 7919 + len(state["epochs"]))
+                record["averaged_weights"] = average.count
+                if len(val_ds):
+                    record.update({f"val_{k}": v for k, v in
+                                   evaluate(model, val_ds, spec.image_size, branches=branches).items()})
             value = record.get(monitor, record.get("train_loss"))
             if monitor == "val_top1" and monitor in record:
                 value = -value  # higher is better; state["best"] keeps "lower is better"
@@ -434,12 +450,15 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
             state["epochs"].append(record)
             state["epoch"] += 1
             log.info("%s epoch %d: %s", phase, state["epoch"], _summary(record))
+            if own_weights is not None:
+                model.load_state_dict(own_weights)
             save_last(opt, sched)
             _write_json(out_dir / "metrics.json", {"epochs": state["epochs"]})
         # end of phase: continue from its best epoch
         if best_path.exists():
             model.load_state_dict(load_checkpoint(best_path)["model_state"])
         state.update(phase_index=state["phase_index"] + 1, epoch=0, best=math.inf, bad=0)
+        average = WeightAverage()  # each phase averages its own weights
         save_last()
     final = {f"val_{k}": v for k, v in evaluate(model, val_ds, spec.image_size).items()} if len(val_ds) else {}
     save_checkpoint(best_path, _model_payload(model, spec, config, ds))
@@ -451,14 +470,33 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
     return Run(out_dir, model, spec, config, state["epochs"], final, seconds)
 
 
+def _load_average(model, average: WeightAverage, train_ds, spec, config, branches, trained,
+                  *, seed: int, batches: int = 64) -> None:
+    """Put the averaged weights into ``model`` and measure their batch-norm statistics on
+    ``batches`` training batches, augmented as training draws them (a generator of its own,
+    so the run's draws are the same with or without averaging)."""
+    model.load_state_dict(average.averaged_state(model))
+    gen = torch.Generator().manual_seed(seed)
+
+    def inputs():
+        for k, idx in enumerate(_batches(len(train_ds), config.batch_size, gen)):
+            if k >= batches:
+                return
+            x = images_to_input(train_ds.batch(np.sort(idx))["images"], spec.image_size)
+            yield augment_batch(x, config.augment_config, gen) if config.augment else x
+
+    refresh_batch_norm(model, inputs(), forward=lambda x: model(x, branches=branches),
+                       trained=trained)
+
+
 def _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt, sched, gen, steps,
-                 progress, epoch, sided=()) -> dict:
+                 progress, epoch, sided=(), average: WeightAverage | None = None) -> dict:
     model.train()
     t0 = time.perf_counter()
     total = count = 0.0
     bar = progress(_batches(len(train_ds), config.batch_size, gen), total=steps,
                    desc=f"{phase} {epoch + 1}/{config.epochs}")
-    for idx in bar:
+    for step, idx in enumerate(bar):
         b = train_ds.batch(np.sort(idx))
         cont, mask, disc = _targets(b)
         x = images_to_input(b["images"], spec.image_size)
@@ -475,11 +513,13 @@ def _train_epoch(model, train_ds, val_ds, spec, config, phase, branches, opt, sc
         optimizer_step(loss, opt, sched)
         total += float(loss.detach()) * len(idx)
         count += len(idx)
+        if average is not None and (step + 1) % config.average_every == 0:
+            average.update(model)
     seconds = time.perf_counter() - t0
     record = {"phase": phase, "epoch": epoch + 1, "train_loss": total / max(count, 1),
               "lr": opt.param_groups[0]["lr"], "seconds": seconds,
               "images_per_s": count / max(seconds, 1e-9)}
-    if len(val_ds):
+    if len(val_ds) and not (average is not None and average.count):  # else: the mean's, later
         record.update({f"val_{k}": v for k, v in
                        evaluate(model, val_ds, spec.image_size, branches=branches).items()})
     return record
