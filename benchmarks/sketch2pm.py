@@ -19,6 +19,7 @@ on this 2-core CPU; the sizes used for the shipped models are in their MODEL_CAR
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import platform
@@ -595,6 +596,25 @@ def outputs_in_chunks(model, images: np.ndarray, chunk: int = 256):
                        [torch.cat([o.discrete[r] for o in parts]) for r in range(len(parts[0].discrete))])
 
 
+def readings_in_chunks(model, images: np.ndarray, chunk: int = 256):
+    """What a user gets from the network on a whole test set, a chunk at a time: continuous
+    outputs and discrete probabilities as :meth:`SketchPredictor.read` gives them (the model's
+    second look included, where its checkpoint sets one)."""
+    import torch
+
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.train import images_to_input
+
+    pred = SketchPredictor(model, preprocess=False)
+    conts, probs = [], []
+    for i in range(0, len(images), chunk):
+        c, p = pred.read(images_to_input(images[i:i + chunk], model.spec.image_size))
+        conts.append(c)
+        probs.append(p)
+    return (torch.cat(conts).numpy(),
+            [torch.cat([p[r] for p in probs]).numpy() for r in range(len(probs[0]))])
+
+
 def per_parameter_errors(rs, model, test_sets: dict, train_dir: Path) -> dict:
     """Mean |pred - true| per continuous parameter (in range units) on each test set, beside
     the error of always predicting the parameter's training mean (what a network that learned
@@ -667,21 +687,23 @@ def cmd_eval(args) -> None:
                 mj = ck.parent.parent / "metrics.json"
                 if mj.is_file():
                     trained_on[name] = json.loads(mj.read_text()).get("train_rows")
-        from shapefam.sketch2pm.networks import discrete_probabilities
         from shapefam.sketch2pm.suggest import rank_combinations
         for name, model in nets.items():
             t0 = time.time()
             res = {}
             for p, b in test_sets(model.spec.image_size).items():
-                o = outputs_in_chunks(model, b["images"])
-                combos, _ = rank_combinations([q.numpy() for q in discrete_probabilities(o)], table, 3)
-                res[p] = evaluate_predictions(combos, o.continuous.numpy(), b, visible=visible)
+                cont, probs = readings_in_chunks(model, b["images"])
+                combos, _ = rank_combinations(probs, table, 3)
+                res[p] = evaluate_predictions(combos, cont, b, visible=visible)
             res["input_px"] = model.spec.image_size
             if getattr(model.spec, "regression_image_size", None):
                 res["regression_px"] = model.spec.regression_image_size
             if hasattr(model, "members"):  # a ClassifierEnsemble: every classifier's side
                 res["classifier_px"] = [m.spec.image_size for m in model.members]
             res["train_sketches"] = trained_on.get(name)
+            look = (getattr(model, "meta", None) or {}).get("second_look")
+            if look:
+                res["second_look"] = look
             if name == "two-branch CNN (ours, shipped)":
                 out["_per_parameter"] = per_parameter_errors(rs, model, test_sets(model.spec.image_size),
                                                              data_dir(w, "train", model.spec.image_size))
@@ -756,6 +778,10 @@ def cmd_speed(args) -> None:
         variants = {}
         if r in shipped:
             variants["compact two-branch (shipped)"] = SketchPredictor(load_network(shipped[r]))
+            look = variants["compact two-branch (shipped)"].second_look
+            if look is not None:  # the slowest case: every sketch unsure
+                variants["compact two-branch (shipped), second look at every sketch"] = SketchPredictor(
+                    load_network(shipped[r]), second_look=dataclasses.replace(look, below=1.0))
         for backbone in ("compact", "alexnet"):
             size = MODEL_SIZE if backbone == "compact" else BACKBONES[backbone].default_image_size
             torch.manual_seed(0)
@@ -778,7 +804,8 @@ def cmd_speed(args) -> None:
             row = {"ruleset": r, "model": name, "threads": args.threads,
                    "sketch_to_top3_ms": 1000 * statistics.median(timings[name][2:]),
                    "preprocess_ms": 1000 * statistics.median(pre)}
-            if "shipped" in name or "random" in name and "compact" in name and r not in shipped:
+            if ("shipped" in name and "every sketch" not in name
+                    or "random" in name and "compact" in name and r not in shipped):
                 # a shape's build time depends on what was suggested (a tree's leaf count),
                 # so every example sketch's top-3 is built: the median and the slowest sketch
                 per_sketch = []
@@ -1126,6 +1153,13 @@ def markdown(results: dict) -> str:
                 px = " + ".join(str(v) for v in res["classifier_px"]) + " averaged"
             if res.get("regression_px"):
                 px = f"{px} (regression {res['regression_px']})"
+            if res.get("second_look"):
+                look = res["second_look"]
+                name += (f" (a second look where unsure: also read turned by "
+                         f"{', '.join(f'{a:+g}' for a in look['angles'])} degrees"
+                         + (f" and zoomed by {', '.join(f'{z:g}' for z in look['zooms'])}"
+                            if look.get("zooms") else "")
+                         + f" where its best reading is under {look['below']:g})")
             lines.append(f"| {name} | {px} | {res.get('train_sketches') or '-'} | "
                          f"{_fmt(a.get('top1'))} | {_fmt(a.get('top3'))} | "
                          f"{_regr(a)} | {_fmt(b.get('top1'))} | "

@@ -46,6 +46,7 @@ Writes benchmarks/results/sketch2pm_diagnostics.json and .md (each subcommand up
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from collections import Counter
@@ -411,6 +412,62 @@ def cmd_confusions(args) -> dict:
     return out
 
 
+def cmd_second_look(args) -> dict:
+    """Top-1 / top-3 with a second look (shapefam.sketch2pm.views) at each threshold, on test
+    sets and on a tuning set of shapes no network trained or was tested on (choose there)."""
+    import torch
+
+    from shapefam.errors import InputError
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import (load_network, rank_combinations, shipped_models,
+                                            valid_combination_table)
+    from shapefam.sketch2pm.train import images_to_input
+    from shapefam.sketch2pm.views import SecondLook, warp_batch
+
+    torch.set_num_threads(2)
+    look = SecondLook(tuple(args.angles), tuple(args.zooms), 1.0)
+    pred = SketchPredictor(load_network(args.model or shipped_models()[args.ruleset]),
+                           preprocess=False, second_look=None)
+    try:
+        table = valid_combination_table(get_ruleset(args.ruleset))
+    except InputError:  # a dataset of no registered rule set: every combination is valid
+        sizes = pred.spec.discrete_sizes
+        table = np.array(list(itertools.product(*[range(n) for n in sizes])), dtype=np.int64)
+    out = {"ruleset": args.ruleset, "model": str(args.model or "shipped"), "views": look.to_dict(),
+           "sets": {}}
+    for spec in args.data:
+        name, _, folder = spec.partition("=")
+        ds = SketchDataset(folder)
+        readings, truth = [], []
+        with torch.inference_mode():
+            for i in range(0, len(ds), 256):
+                b = ds.batch(np.arange(i, min(i + 256, len(ds))))
+                x = images_to_input(b["images"], pred.spec.image_size)
+                views = [x] + [warp_batch(x, d, z) for d, z in look.warps]
+                readings.append([[p.numpy() for p in pred._classify(v)] for v in views])
+                truth.append(b["discrete"])
+        truth = np.concatenate(truth)
+        n_params = len(readings[0][0])
+        per_view = [[np.concatenate([r[v][j] for r in readings]) for j in range(n_params)]
+                    for v in range(len(readings[0]))]
+        first = per_view[0]
+        best = np.prod([p.max(1) for p in first], 0)
+        mean = [np.mean([pv[j] for pv in per_view], 0) for j in range(n_params)]
+        rows = []
+        for below in [0.0] + list(args.below):
+            unsure = best < below if below < 1.0 else np.ones(len(best), bool)
+            probs = [np.where(unsure[:, None], m, f) for m, f in zip(mean, first)]
+            combos, _ = rank_combinations(probs, table, 3)
+            hit = (combos == truth[:, None, :]).all(2)
+            rows.append({"below": below, "looked": float(unsure.mean()),
+                         "top1": float(hit[:, 0].mean()), "top3": float(hit.any(1).mean())})
+            print(name, rows[-1])
+        out["sets"][name] = {"folder": folder, "sketches": len(ds), "rows": rows}
+    return out
+
+
 def cmd_mirror(args) -> dict:
     """Top-1 on test (a) as drawn / mirrored / averaged, and real sketches' top-1 stability."""
     import torch
@@ -661,6 +718,17 @@ def markdown(res: dict) -> str:
                       + "; ".join(f"{g} A {c['tracked_a']['top1']} / {c['tracked_a']['top3']}, "
                                   f"B {c['tracked_b']['top1']} / {c['tracked_b']['top3']}"
                                   for g, c in cats.items()) + ".", ""]
+    for r, d in res.get("second_look", {}).items():
+        views = d["views"]
+        lines += [f"## A second look at unsure sketches, {r} (`second-look`)", "",
+                  f"Model: {d['model']}. Extra readings turned by {views['angles']} degrees and zoomed by "
+                  f"{views['zooms'] or 'none'}; their probabilities averaged with the drawing's where "
+                  "its best reading is under the threshold (0: never, 1: always).", "",
+                  "| set | sketches | threshold | looked again | top-1 | top-3 |", "|---|---|---|---|---|---|"]
+        for name, st in d["sets"].items():
+            lines += [f"| {name} | {st['sketches']} | {row['below']:g} | {row['looked']:.1%} | "
+                      f"{row['top1']:.2%} | {row['top3']:.2%} |" for row in st["rows"]]
+        lines.append("")
     if "ridge" in res:
         for r, d in res["ridge"].items():
             lines += [f"## Ridge regression on 32 x 32 ink, {r} (`ridge`)", "",
@@ -723,13 +791,24 @@ def main(argv=None) -> None:
     p.add_argument("--data", default=None,
                    help="data folder holding tu-berlin/ (default $SHAPEFAM_DATA or ../shared/data)")
     p.set_defaults(func=cmd_real_pair, key="real_pair")
+    p = sub.add_parser("second-look", help="top-1 with a second look at unsure sketches")
+    p.add_argument("--ruleset", required=True)
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--data", nargs="+", required=True, metavar="NAME=DIR",
+                   help="datasets to score, e.g. tune=DIR plain=DIR")
+    p.add_argument("--angles", type=float, nargs="*", default=[4.0, -4.0])
+    p.add_argument("--zooms", type=float, nargs="*", default=[])
+    p.add_argument("--below", type=float, nargs="+", default=[0.9, 0.95, 0.99, 1.0],
+                   help="thresholds on the best reading's probability (1.0: every sketch)")
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_second_look, key="second_look")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
     results = _load()
-    if args.key in ("lookalikes", "confusions", "mirror", "real_pair"):   # one entry per rule set (or --name)
+    if args.key in ("lookalikes", "confusions", "mirror", "real_pair", "second_look"):   # one entry per rule set (or --name)
         entry = getattr(args, "name", None) or args.ruleset
         results.setdefault(args.key, {})[entry] = args.func(args)
     else:

@@ -230,3 +230,26 @@ def test_card_names_weight_averaging_and_the_option_reaches_the_config(bench):
                               average_every=100, average_start=1)
     cfg = bench.train_config(args)
     assert (cfg.average_every, cfg.average_start) == (100, 1)
+
+
+def test_eval_reads_as_a_user_gets_it_with_the_stored_second_look(bench, tmp_path):
+    import numpy as np
+    import torch
+    from test_suggest import random_checkpoint
+
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import load_network, set_second_look
+    from shapefam.sketch2pm.train import images_to_input
+    from shapefam.sketch2pm.views import SecondLook
+
+    path = random_checkpoint("jewelry", tmp_path / "j.pt")
+    set_second_look(path, SecondLook(angles=(5.0,), below=1.0))
+    model = load_network(path)
+    images = np.random.default_rng(0).integers(0, 256, (7, 32, 32)).astype(np.uint8)
+    cont, probs = bench.readings_in_chunks(model, images, chunk=3)
+    x = images_to_input(images, model.spec.image_size)
+    want_cont, want = SketchPredictor(model, preprocess=False).read(x)
+    _, plain = SketchPredictor(model, preprocess=False, second_look=None).read(x)
+    assert np.allclose(cont, want_cont.numpy(), atol=1e-5)
+    assert all(np.allclose(a, b.numpy(), atol=1e-5) for a, b in zip(probs, want))
+    assert not all(np.allclose(a, b.numpy(), atol=1e-5) for a, b in zip(probs, plain))

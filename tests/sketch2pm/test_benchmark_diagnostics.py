@@ -172,3 +172,28 @@ def test_real_pair_of_a_network_with_itself_changes_nothing(bench, tmp_path, sha
     assert "read as family=no_such" in bench.markdown({"real_pair": {"trees": none}})
     with pytest.raises(SystemExit, match="--track"):
         bench.parse_track("family")
+
+
+def test_second_look_rows_agree_with_the_predictor_at_never_and_always(bench, toy_data, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.train import images_to_input
+    from shapefam.sketch2pm.suggest import load_network
+    from shapefam.sketch2pm.views import SecondLook
+
+    model, _ = _toy_network_and_work(toy_data, tmp_path)
+    args = argparse.Namespace(ruleset="toy", model=str(model), data=[f"toy={toy_data}"],
+                              angles=[4.0, -4.0], zooms=[1.06], below=[0.9, 1.0], name=None)
+    res = bench.cmd_second_look(args)
+    rows = res["sets"]["toy"]["rows"]
+    assert [r["below"] for r in rows] == [0.0, 0.9, 1.0]
+    assert rows[0]["looked"] == 0.0 and rows[-1]["looked"] == 1.0
+    ds = SketchDataset(toy_data)
+    b = ds.batch(np.arange(len(ds)))
+    for row, look in ((rows[0], None), (rows[-1], SecondLook((4.0, -4.0), (1.06,), 1.0))):
+        pred = SketchPredictor(load_network(model), preprocess=False, second_look=look)
+        _, probs = pred.read(images_to_input(b["images"], 32))
+        guess = np.stack([p.numpy().argmax(1) for p in probs], 1)
+        assert np.isclose(row["top1"], (guess == b["discrete"]).all(1).mean())
+    text = bench.markdown({"second_look": {"toy": res}})
+    assert "A second look at unsure sketches, toy" in text and "| toy |" in text

@@ -7,7 +7,7 @@ import pytest
 from shapefam.errors import InputError
 from shapefam.procedural import get_ruleset
 from shapefam.sketch.shards import SketchDataset
-from shapefam.sketch2pm.evaluate import (HELD_OUT_EVERY, TEST_B_SEED_OFFSET, DatasetPlan,
+from shapefam.sketch2pm.evaluate import (HELD_OUT_EVERY, TEST_B_SEED_OFFSET, TUNE_SEED_OFFSET, DatasetPlan,
                                          evaluate_model, evaluate_predictions, generate_datasets,
                                          perspective_tilt, read_provenance, resample_dataset)
 
@@ -53,6 +53,17 @@ def test_two_workers_draw_the_same_rows_as_one(tree_data, tmp_path):
         for k in ra:
             np.testing.assert_array_equal(ra[k]["image"], rb[k]["image"])
             np.testing.assert_array_equal(ra[k]["continuous"], rb[k]["continuous"])
+
+
+def test_the_tuning_set_is_drawn_like_test_a_from_shapes_no_other_part_uses(tmp_path):
+    plan = DatasetPlan(shapes=5, human_shapes=0, variants=1, image_size=48, shard_size=4)
+    counts = generate_datasets("trees", tmp_path, plan, parts=("tune",), tune_shapes=3)
+    tune = SketchDataset(tmp_path / "tune")
+    assert counts == {"tune": len(tune)} and not (tmp_path / "train").exists()
+    assert set(tune.shape_id.tolist()) == {TUNE_SEED_OFFSET + i for i in range(3)}
+    assert tune.manifest["metadata"]["kind"] == "tune"
+    with pytest.raises(InputError, match="tuning set"):
+        generate_datasets("trees", tmp_path, DatasetPlan(shapes=TUNE_SEED_OFFSET + 1), parts=("tune",))
 
 
 def test_a_resumed_generation_adds_only_the_missing_shapes(tmp_path):

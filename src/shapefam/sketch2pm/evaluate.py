@@ -36,6 +36,7 @@ from shapefam.sketch2pm.suggest import FrontView, rank_combinations, valid_combi
 log = logging.getLogger(__name__)
 
 TEST_B_SEED_OFFSET = 1_000_000   # shape seeds of the human-like set never collide with training
+TUNE_SEED_OFFSET = 300_000       # the tuning set's shapes: neither training nor test (a) or (b)
 HELD_OUT_EVERY = 5               # shape seed % 5 == 0 -> test set (a): 20% of the shapes
 
 
@@ -102,7 +103,7 @@ def _labels(rs, params) -> dict:
 
 def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPlan = DatasetPlan(),
                       *, deadline: float | None = None, parts=("train", "human"),
-                      workers: int = 1) -> dict:
+                      workers: int = 1, tune_shapes: int = 0) -> dict:
     """Write ``out_dir/{train,test_a,test_b}`` shard datasets for one rule set (resumable).
 
     Parameters
@@ -115,7 +116,9 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
         ``time.time()`` after which no new training shape is started (the human-like set is
         still written); lets a fixed CPU budget decide the training-set size.
     parts : tuple of str
-        Which parts to write: "train" (train + test_a) and/or "human" (test_b).
+        Which parts to write: "train" (train + test_a), "human" (test_b) and/or "tune" (a
+        tuning set drawn like test (a) from ``tune_shapes`` shapes of seeds no other part
+        uses: for choosing inference settings away from the test sets).
     workers : int
         Processes drawing the sketches (1: this process). A shape's sketches depend only on
         its seed, so the datasets hold the same rows whatever the worker count (shards may
@@ -133,7 +136,10 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
     if plan.front_view_only:
         rs = FrontView(rs)
     out = Path(out_dir)
-    folders = {"train": ("train", "test_a"), "human": ("test_b",)}
+    folders = {"train": ("train", "test_a"), "human": ("test_b",), "tune": ("tune",)}
+    if "tune" in parts and plan.shapes > TUNE_SEED_OFFSET:
+        raise InputError(f"with more than {TUNE_SEED_OFFSET} shapes the tuning set's seeds would "
+                         "be training shapes", field="shapes")
     for part in parts:
         for name in folders.get(part, ()):
             _check_same_drawing_plan(out / name, plan)
@@ -155,6 +161,13 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
                 for seed, rows in _draw_shapes(executor, ruleset, plan, "human", todo, None):
                     w.add_shape(seed, rows)
             counts["test_b"] = w.num_rows
+        if "tune" in parts:
+            with _writer(out / "tune", rs, plan, "tune") as w:
+                todo = [TUNE_SEED_OFFSET + i for i in range(int(tune_shapes))
+                        if TUNE_SEED_OFFSET + i not in w.done_shape_ids]
+                for seed, rows in _draw_shapes(executor, ruleset, plan, "clean", todo, None):
+                    w.add_shape(seed, rows)
+            counts["tune"] = w.num_rows
     return counts
 
 
@@ -332,26 +345,22 @@ def evaluate_model(predictor, dataset: SketchDataset, ruleset, *, batch_size: in
                    limit: int | None = None) -> dict:
     """Run a :class:`~shapefam.sketch2pm.predict.SketchPredictor` (built with
     ``preprocess=False``: dataset images are already normalized) over a dataset and compute
-    :func:`evaluate_predictions` with valid-only ranking."""
-    import torch
-
-    from shapefam.sketch2pm.networks import discrete_probabilities
+    :func:`evaluate_predictions` with valid-only ranking. The predictor reads as it would read
+    a person's sketch (its second look included, where set)."""
     from shapefam.sketch2pm.train import images_to_input
 
     table = valid_combination_table(ruleset)
     n = len(dataset) if limit is None else min(limit, len(dataset))
     combos, conts, rows = [], [], {"discrete": [], "continuous": [], "mask": []}
-    model = predictor.model
-    with torch.inference_mode():
-        for i in range(0, n, batch_size):
-            b = dataset.batch(np.arange(i, min(i + batch_size, n)))
-            out = model(images_to_input(b["images"], predictor.spec.image_size))
-            probs = [p.numpy() for p in discrete_probabilities(out)]
-            c, _ = rank_combinations(probs, table, 3)
-            combos.append(c)
-            conts.append(out.continuous.numpy())
-            for key in rows:
-                rows[key].append(b[key])
+    for i in range(0, n, batch_size):
+        b = dataset.batch(np.arange(i, min(i + batch_size, n)))
+        cont, probs_t = predictor.read(images_to_input(b["images"], predictor.spec.image_size))
+        probs = [p.numpy() for p in probs_t]
+        c, _ = rank_combinations(probs, table, 3)
+        combos.append(c)
+        conts.append(cont.numpy())
+        for key in rows:
+            rows[key].append(b[key])
     if not combos:
         raise InputError("dataset is empty", path=dataset.directory)
     rows = {k: np.concatenate(v) for k, v in rows.items()}
@@ -372,7 +381,10 @@ def _main(argv=None) -> None:
     ap.add_argument("--image-size", type=int, default=96)
     ap.add_argument("--minutes", type=float, default=None,
                     help="stop starting new training shapes after this many minutes")
-    ap.add_argument("--parts", default="train,human")
+    ap.add_argument("--parts", default="train,human",
+                    help="comma-separated: train (train + test_a), human (test_b), tune")
+    ap.add_argument("--tune-shapes", type=int, default=0,
+                    help="shapes in the tuning set (--parts tune; seeds from 300000)")
     ap.add_argument("--front-view-only", action="store_true")
     ap.add_argument("--workers", type=int, default=1, help="processes drawing sketches (default 1)")
     ap.add_argument("--crown-outlines", type=float, default=0.0, metavar="P",
@@ -390,7 +402,8 @@ def _main(argv=None) -> None:
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     t = time.time()
     counts = generate_datasets(args.ruleset, args.out, plan, deadline=deadline,
-                               parts=tuple(args.parts.split(",")), workers=args.workers)
+                               parts=tuple(args.parts.split(",")), workers=args.workers,
+                               tune_shapes=args.tune_shapes)
     log.info("%s: %s in %.0f s", args.ruleset, counts, time.time() - t)
 
 

@@ -14,6 +14,9 @@ from shapefam.sketch2pm.losses import top_k_combinations
 from shapefam.sketch2pm.networks import discrete_probabilities
 from shapefam.sketch2pm.preprocess import DEFAULT_STROKE_WIDTH, preprocess_sketch
 from shapefam.sketch2pm.train import images_to_input, load
+from shapefam.sketch2pm.views import SecondLook, second_look_probabilities
+
+MODEL_SETTING = "model"  # second_look default: the setting stored with the model, if any
 
 
 @dataclass(frozen=True)
@@ -53,16 +56,27 @@ class SketchPredictor:
         for images already in the dataset format.
     stroke_width : int
         Stroke width used by preprocessing (match the training drawings).
+    second_look : SecondLook, None or "model"
+        Read uncertain sketches again, slightly rotated (:mod:`shapefam.sketch2pm.views`).
+        "model" (default): as the model's checkpoint says (``meta["second_look"]``; off when
+        it says nothing); None: never.
     """
 
     def __init__(self, model: torch.nn.Module, *, top_k: int = 3, preprocess: bool = True,
-                 stroke_width: int = DEFAULT_STROKE_WIDTH):
+                 stroke_width: int = DEFAULT_STROKE_WIDTH,
+                 second_look: SecondLook | None | str = MODEL_SETTING):
         self.model = fuse_conv_bn(model)  # an inference copy: batch norms folded
         self.spec = model.spec
         self.meta = getattr(model, "meta", {})
         self.top_k = int(top_k)
         self.preprocess = preprocess
         self.stroke_width = stroke_width
+        if isinstance(second_look, str):
+            if second_look != MODEL_SETTING:
+                raise InputError(f"second_look must be a SecondLook, None or {MODEL_SETTING!r}, "
+                                 f"got {second_look!r}", field="second_look")
+            second_look = SecondLook.from_dict(self.meta.get("second_look"))
+        self.second_look = second_look
 
     @classmethod
     def load(cls, checkpoint: str | os.PathLike, **kwargs) -> "SketchPredictor":
@@ -88,10 +102,9 @@ class SketchPredictor:
         sizes = {p.shape for p in prepared}
         if len(sizes) != 1:
             raise InputError(f"images differ in size {sorted(sizes)}", field="images")
-        x = images_to_input(np.stack(prepared), self.spec.image_size)
-        out = self.model(x)
-        cont = out.continuous.numpy()
-        probs = [p.numpy() for p in discrete_probabilities(out)]
+        cont, probs_t = self.read(images_to_input(np.stack(prepared), self.spec.image_size))
+        cont = cont.numpy()
+        probs = [p.numpy() for p in probs_t]
         if probs:
             combos, joint = top_k_combinations(probs, self.top_k)
         result = []
@@ -100,6 +113,22 @@ class SketchPredictor:
                     for j in range(combos.shape[1])] if probs else [((), 1.0)])
             result.append(Prediction(cont[i].astype(np.float32), [p[i] for p in probs], top, img))
         return result
+
+    @torch.inference_mode()
+    def read(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """The network's reading of a batch of inputs (B, 1, S, S): continuous outputs (B, C)
+        and each discrete parameter's probabilities (B, n_r), with the second look taken where
+        it is set and the reading is unsure."""
+        out = self.model(x)
+        probs = discrete_probabilities(out)
+        if probs and self.second_look is not None:
+            best = torch.stack([p.max(1).values for p in probs]).prod(0)
+            rows = torch.nonzero(self.second_look.unsure(best)).squeeze(1)
+            probs = second_look_probabilities(self._classify, x, probs, self.second_look, rows)
+        return out.continuous, probs
+
+    def _classify(self, x: torch.Tensor) -> list[torch.Tensor]:
+        return discrete_probabilities(self.model(x, branches=("classification",)))
 
     def predict(self, image) -> Prediction:
         """Predict one sketch (path, bytes, PIL image or array)."""

@@ -208,8 +208,28 @@ def _ensemble_from(ck: dict, path):
     except KeyError as exc:
         raise InputError(f"damaged ensemble checkpoint (no {exc})", path=path) from exc
     model = ClassifierEnsemble(members).eval()
-    model.meta = dict(members[0].meta, members=[m.meta for m in members])
+    model.meta = dict(members[0].meta, members=[m.meta for m in members],
+                      second_look=ck.get("second_look"))
     return model
+
+
+def set_second_look(path: str | os.PathLike, look) -> Path:
+    """Store (or, with None, remove) a model's second-look setting
+    (:class:`~shapefam.sketch2pm.views.SecondLook`) in its checkpoint, rewritten in place
+    atomically; :class:`~shapefam.sketch2pm.predict.SketchPredictor` follows it by default."""
+    from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
+    from shapefam.sketch2pm.views import SecondLook
+
+    ck = load_checkpoint(path)
+    if ck.get("kind") not in ("sketch2pm", COMPACT_KIND, ENSEMBLE_KIND):
+        raise InputError("not a sketch2pm model checkpoint", path=path)
+    if look is not None and not isinstance(look, SecondLook):
+        raise InputError(f"expected a SecondLook or None, got {type(look).__name__}",
+                         field="second_look")
+    ck.pop("second_look", None)
+    if look is not None:
+        ck["second_look"] = look.to_dict()
+    return save_checkpoint(path, ck)
 
 
 def load_network(path: str | os.PathLike):
@@ -247,7 +267,8 @@ def _network_from_compressed(ck: dict, path):
     model.eval()
     model.meta = {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
                   "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
-                  "library_version": ck.get("library_version")}
+                  "library_version": ck.get("library_version"),
+                  "second_look": ck.get("second_look")}
     return model
 
 
@@ -368,19 +389,16 @@ class Suggester:
     def suggest_prepared(self, images: np.ndarray, k: int = 3) -> list[list[Suggestion]]:
         """Suggestions for images already in the network's format ((B, S, S) uint8, 255 paper,
         e.g. dataset rows): no preprocessing."""
-        import torch
-
-        from shapefam.sketch2pm.networks import discrete_probabilities
         from shapefam.sketch2pm.train import images_to_input
 
         images = np.asarray(images)
         if images.ndim != 3 or images.dtype != np.uint8:
             raise InputError(f"expected (B, S, S) uint8, got {images.dtype} {images.shape}",
                              field="images")
-        with torch.inference_mode(), self._torch_threads():
-            out = self.predictor.model(images_to_input(images, self.predictor.spec.image_size))
-        probs = [p.numpy() for p in discrete_probabilities(out)]
-        cont = out.continuous.numpy()
+        with self._torch_threads():
+            cont, probs_t = self.predictor.read(images_to_input(images, self.predictor.spec.image_size))
+        probs = [p.numpy() for p in probs_t]
+        cont = cont.numpy()
         return [self._suggestions(cont[i], [p[i] for p in probs], k) for i in range(len(images))]
 
     def suggest_strokes(self, strokes: list, canvas_size: tuple[int, int], stroke_width: float = 3.0,

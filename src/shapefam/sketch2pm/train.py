@@ -539,7 +539,8 @@ def load(path: str | os.PathLike) -> nn.Module:
     """Rebuild a trained network from a checkpoint (``best.pt`` or ``last.pt``), in eval mode.
 
     The returned module has a ``meta`` dict attribute: ``spec``, ``config``, ``ruleset``,
-    ``ruleset_version``, ``space``, ``library_version``.
+    ``ruleset_version``, ``space``, ``library_version``, ``second_look`` (a stored
+    :class:`~shapefam.sketch2pm.views.SecondLook` setting as a dict, or None).
     """
     ck = load_checkpoint(path)
     if ck.get("kind") != CHECKPOINT_KIND:
@@ -550,5 +551,6 @@ def load(path: str | os.PathLike) -> nn.Module:
     model.eval()
     model.meta = {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
                   "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
-                  "library_version": ck.get("library_version")}
+                  "library_version": ck.get("library_version"),
+                  "second_look": ck.get("second_look")}
     return model
