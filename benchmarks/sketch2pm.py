@@ -223,6 +223,21 @@ def pretraining_note(path) -> str:
         return text + ")"
 
 
+def with_second_look_note(card: str, look: dict) -> str:
+    """The model card with an **Inference** line for a model that takes a second look at
+    unsure sketches (shapefam.sketch2pm.views); its metrics are read that way."""
+    turns = ", ".join(f"{a:+g}" for a in look["angles"])
+    zooms = f" and zoomed by {', '.join(f'{z:g}' for z in look['zooms'])}" if look.get("zooms") else ""
+    line = (f"* **Inference**: where the best reading's probability is under {look['below']:g}, "
+            f"the classifier also reads the sketch turned by {turns} degrees{zooms} and the "
+            "probabilities are averaged (a second look, `shapefam.sketch2pm.views`, stored in "
+            "the checkpoint; the test-set metrics below are read that way, the validation row "
+            "without it). Set at shipping with `--second-look "
+            + " ".join(f"{a:g}" for a in look["angles"]) + f" --second-look-below {look['below']:g}`.")
+    head, sep, rest = card.partition("\n\n## Metrics")
+    return head + "\n" + line + sep + rest if sep else card + "\n" + line + "\n"
+
+
 def cmd_ship(args) -> None:
     """Copy a run's best checkpoint into the package (int8 weights with per-channel scales:
     a quarter of the size; ``suggest.load_network`` reads them) and write its model card."""
@@ -252,6 +267,13 @@ def cmd_ship(args) -> None:
     else:
         compress_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
         (dst / "MEMBER_CARD.md").unlink(missing_ok=True)
+    look = None
+    if getattr(args, "second_look", None):
+        from shapefam.sketch2pm.suggest import set_second_look
+        from shapefam.sketch2pm.views import SecondLook
+
+        look = SecondLook(tuple(args.second_look), (), args.second_look_below)
+        set_second_look(dst / "model.pt", look)  # before the test sets are read: users get it
     metrics = json.loads((run / "metrics.json").read_text())
     if init:
         # a retrain of some phases: the kept ones took the time the previous card recorded
@@ -275,6 +297,8 @@ def cmd_ship(args) -> None:
                        (dst / "model.pt").stat().st_size, args)
     if member is not None:
         card = _with_ensemble_note(card, ck, member)
+    if look is not None:
+        card = with_second_look_note(card, look.to_dict())
     (dst / "MODEL_CARD.md").write_text(card)
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
@@ -1276,6 +1300,12 @@ def main(argv=None) -> None:
     p.add_argument("--ensemble-with-shipped", action="store_true",
                    help="ship the run's network together with the one shipped now (class "
                         "probabilities averaged; the run's network gives the continuous ones)")
+    p.add_argument("--second-look", type=float, nargs="+", metavar="DEGREES",
+                   help="store a second look at unsure sketches in the shipped model: the "
+                        "classifier also reads them turned by these angles (trees: 4 -4; choose "
+                        "with sketch2pm_diagnostics.py second-look on a tuning set)")
+    p.add_argument("--second-look-below", type=float, default=0.95,
+                   help="the best reading's probability under which a sketch is read again")
     p.set_defaults(func=cmd_ship)
     p = sub.add_parser("eval")
     p.add_argument("--rulesets", nargs="+", default=list(RULESETS))

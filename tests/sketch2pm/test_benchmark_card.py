@@ -253,3 +253,12 @@ def test_eval_reads_as_a_user_gets_it_with_the_stored_second_look(bench, tmp_pat
     assert np.allclose(cont, want_cont.numpy(), atol=1e-5)
     assert all(np.allclose(a, b.numpy(), atol=1e-5) for a, b in zip(probs, want))
     assert not all(np.allclose(a, b.numpy(), atol=1e-5) for a, b in zip(probs, plain))
+
+
+def test_card_of_a_model_with_a_second_look_says_how_it_reads(bench):
+    card = "# Model card\n\n* **Training**: x.\n\n## Metrics\n\n| set |\n"
+    out = bench.with_second_look_note(card, {"angles": [4.0, -4.0], "zooms": [], "below": 0.95})
+    head, _, rest = out.partition("## Metrics")
+    assert "* **Inference**: where the best reading's probability is under 0.95" in head
+    assert "turned by +4, -4 degrees" in head and "--second-look 4 -4 --second-look-below 0.95" in head
+    assert rest == "\n\n| set |\n"

@@ -97,10 +97,12 @@ def second_look_probabilities(classify, x: torch.Tensor, probs: list[torch.Tenso
     if rows.numel() == 0:
         return probs
     sub = x[rows]
-    readings = [[p[rows] for p in probs]]
-    for degrees, zoom in look.warps:
-        readings.append(classify(warp_batch(sub, degrees, zoom)))
+    warps = look.warps
+    # every warped copy in one batch: one forward pass instead of one per warp
+    warped = classify(torch.cat([warp_batch(sub, d, z) for d, z in warps]))
+    n = len(rows)
     out = [p.clone() for p in probs]
-    for j in range(len(probs)):
-        out[j][rows] = torch.stack([r[j] for r in readings]).mean(0)
+    for j, p in enumerate(probs):
+        readings = torch.stack([p[rows]] + [warped[j][k * n:(k + 1) * n] for k in range(len(warps))])
+        out[j][rows] = readings.mean(0)
     return out
