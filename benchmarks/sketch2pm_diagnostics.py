@@ -807,12 +807,12 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
-    results = _load()
+    result = args.func(args)
+    results = _load()  # read after the (long) measurement: another run may have saved meanwhile
     if args.key in ("lookalikes", "confusions", "mirror", "real_pair", "second_look"):   # one entry per rule set (or --name)
-        entry = getattr(args, "name", None) or args.ruleset
-        results.setdefault(args.key, {})[entry] = args.func(args)
+        results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:
-        results[args.key] = args.func(args)
+        results[args.key] = result
     _save(results)
 
 
