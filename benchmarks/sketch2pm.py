@@ -310,7 +310,9 @@ def cmd_ship(args) -> None:
                                                   "retrained_phases": metrics.get("retrained_phases"),
                                                   "train_rows": metrics.get("train_rows"),
                                                   "val_rows": metrics.get("val_rows"),
-                                                  "test": ev}, indent=1, default=float))
+                                                  "test": ev,
+                                                  **({"second_look": look.to_dict()} if look else {})},
+                                                 indent=1, default=float))
     log.info("shipped %s (%d bytes): %s", dst / "model.pt", (dst / "model.pt").stat().st_size, ev)
 
 
@@ -1179,7 +1181,7 @@ def markdown(results: dict) -> str:
                 px = f"{px} (regression {res['regression_px']})"
             if res.get("second_look"):
                 look = res["second_look"]
-                name += (f" (a second look where unsure: also read turned by "
+                name += (f" (reads a sketch again turned by "
                          f"{', '.join(f'{a:+g}' for a in look['angles'])} degrees"
                          + (f" and zoomed by {', '.join(f'{z:g}' for z in look['zooms'])}"
                             if look.get("zooms") else "")
