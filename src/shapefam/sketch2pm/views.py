@@ -1,12 +1,13 @@
 """A second look at uncertain sketches: the classifier also reads slightly turned or zoomed copies.
 
 Where the network's best discrete reading is unsure (its joint probability under a threshold),
-the classification branch reads the drawing again turned by a few degrees each way (and, if
-set, zoomed a little in and out), and the per-parameter probabilities of all readings are
-averaged. The warps are ones training's augmentation draws (±6°, ±8 % scale), so the network
-has seen drawings like them; a confident sketch costs nothing extra. Which models take a second look, and how, is a setting of the model
-(:class:`SecondLook`, stored in a checkpoint's ``meta["second_look"]``), chosen on drawings
-that are neither training nor test data.
+the classification branch reads the drawing again turned by a few degrees (and, if set, zoomed
+a little in or out), all warped copies in one batch, and the per-parameter probabilities of all
+readings are averaged. The warps are ones training's augmentation draws (±6°, ±8 % scale), so
+the network has seen drawings like them; a confident sketch costs nothing extra. Whether and how
+a model takes a second look is a setting of the model (:class:`SecondLook`, stored in its
+checkpoint, ``meta["second_look"]``), chosen on drawings that are neither training nor test
+data (``benchmarks/sketch2pm_diagnostics.py second-look``).
 """
 from __future__ import annotations
 
