@@ -446,7 +446,7 @@ def cmd_second_look(args) -> dict:
                 b = ds.batch(np.arange(i, min(i + 256, len(ds))))
                 x = images_to_input(b["images"], pred.spec.image_size)
                 views = [x] + [warp_batch(x, d, z) for d, z in look.warps]
-                readings.append([[p.numpy() for p in pred._classify(v)] for v in views])
+                readings.append([[p.numpy() for p in pred.classify(v)] for v in views])
                 truth.append(b["discrete"])
         truth = np.concatenate(truth)
         n_params = len(readings[0][0])
@@ -457,7 +457,8 @@ def cmd_second_look(args) -> dict:
         mean = [np.mean([pv[j] for pv in per_view], 0) for j in range(n_params)]
         rows = []
         for below in [0.0] + list(args.below):
-            unsure = best < below if below < 1.0 else np.ones(len(best), bool)
+            unsure = (np.zeros(len(best), bool) if below == 0.0
+                      else SecondLook(look.angles, look.zooms, below).unsure(best))
             probs = [np.where(unsure[:, None], m, f) for m, f in zip(mean, first)]
             combos, _ = rank_combinations(probs, table, 3)
             hit = (combos == truth[:, None, :]).all(2)

@@ -1,8 +1,8 @@
 """Stochastic weight averaging (Izmailov et al. 2018) for the sketch networks.
 
 Averaging the weights a run passes through late in training finds a flatter point than any one
-of them, which reads unseen drawings better at no inference cost (an ensemble of views of one
-drawing gains the same way, but costs a forward pass per view). Batch-norm statistics of the
+of them, which often reads unseen drawings better at no inference cost (on the trees classifier,
+fine-tuned from the shipped one, it tied: docs/sketch2pm.md). Batch-norm statistics of the
 averaged weights are not the average of the statistics, so they are measured again on training
 batches (:func:`refresh_batch_norm`).
 """

@@ -124,10 +124,13 @@ class SketchPredictor:
         if probs and self.second_look is not None:
             best = torch.stack([p.max(1).values for p in probs]).prod(0)
             rows = torch.nonzero(self.second_look.unsure(best)).squeeze(1)
-            probs = second_look_probabilities(self._classify, x, probs, self.second_look, rows)
+            probs = second_look_probabilities(self.classify, x, probs, self.second_look, rows)
         return out.continuous, probs
 
-    def _classify(self, x: torch.Tensor) -> list[torch.Tensor]:
+    @torch.inference_mode()
+    def classify(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """Each discrete parameter's probabilities for inputs (B, 1, S, S), as drawn: the
+        classification branch alone, no second look."""
         return discrete_probabilities(self.model(x, branches=("classification",)))
 
     def predict(self, image) -> Prediction:

@@ -249,6 +249,7 @@ def load_network(path: str | os.PathLike):
 
 def _network_from_compressed(ck: dict, path):
     from shapefam.sketch2pm.networks import ModelSpec, build_model
+    from shapefam.sketch2pm.train import checkpoint_meta
 
     try:
         spec = ModelSpec.from_dict(ck["spec"])
@@ -265,10 +266,7 @@ def _network_from_compressed(ck: dict, path):
         raise InputError(f"damaged compressed checkpoint ({type(exc).__name__}: {exc})",
                          path=path) from exc
     model.eval()
-    model.meta = {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
-                  "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
-                  "library_version": ck.get("library_version"),
-                  "second_look": ck.get("second_look")}
+    model.meta = checkpoint_meta(ck, spec)
     return model
 
 

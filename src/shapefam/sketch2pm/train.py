@@ -549,8 +549,12 @@ def load(path: str | os.PathLike) -> nn.Module:
     model = build_model(spec)
     model.load_state_dict(ck["model_state"])
     model.eval()
-    model.meta = {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
-                  "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
-                  "library_version": ck.get("library_version"),
-                  "second_look": ck.get("second_look")}
+    model.meta = checkpoint_meta(ck, spec)
     return model
+
+
+def checkpoint_meta(ck: dict, spec: ModelSpec) -> dict:
+    """The ``meta`` dict of a network rebuilt from a checkpoint (plain or compressed)."""
+    return {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
+            "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
+            "library_version": ck.get("library_version"), "second_look": ck.get("second_look")}
