@@ -33,6 +33,13 @@ def random_affine(x: torch.Tensor, cfg: AugmentConfig, gen: torch.Generator) -> 
     tx, ty = u() * cfg.translate * 2, u() * cfg.translate * 2  # grid units span 2
     cos, sin = torch.cos(angle) / scale, torch.sin(angle) / scale
     theta = torch.stack([torch.stack([cos, -sin, tx], 1), torch.stack([sin, cos, ty], 1)], 1)
+    return resample_affine(x, theta)
+
+
+def resample_affine(x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+    """A batch (B, 1, S, S) resampled bilinearly through affine maps theta (B, 2, 3) in grid
+    units (ink pushed out of the frame is lost, new area is paper); training's augmentation and
+    the second look (:mod:`shapefam.sketch2pm.views`) both warp this way."""
     grid = F.affine_grid(theta.to(x.dtype), list(x.shape), align_corners=False)
     return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
 

@@ -15,9 +15,9 @@ import math
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 
 from shapefam.errors import InputError
+from shapefam.sketch2pm.augment import resample_affine
 
 __all__ = ["SecondLook", "warp_batch", "second_look_probabilities"]
 
@@ -80,14 +80,11 @@ class SecondLook:
 
 def warp_batch(x: torch.Tensor, degrees: float = 0.0, zoom: float = 1.0) -> torch.Tensor:
     """Turn and magnify a batch (B, 1, S, S) of ink maps about the image centre, resampled
-    bilinearly the way training's augmentation resamples (ink pushed out of the frame is lost,
-    new area is paper)."""
+    the way training's augmentation resamples (:func:`~shapefam.sketch2pm.augment.resample_affine`)."""
     a = math.radians(degrees)
     c, s = math.cos(a) / zoom, math.sin(a) / zoom
     theta = torch.tensor([[c, -s, 0.0], [s, c, 0.0]], dtype=x.dtype).expand(x.shape[0], 2, 3)
-    grid = F.affine_grid(theta, list(x.shape), align_corners=False)
-    return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros",
-                         align_corners=False).clamp_(0, 1)
+    return resample_affine(x, theta).clamp_(0, 1)
 
 
 def second_look_probabilities(classify, x: torch.Tensor, probs: list[torch.Tensor],
