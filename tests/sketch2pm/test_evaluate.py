@@ -66,6 +66,19 @@ def test_the_tuning_set_is_drawn_like_test_a_from_shapes_no_other_part_uses(tmp_
         generate_datasets("trees", tmp_path, DatasetPlan(shapes=TUNE_SEED_OFFSET + 1), parts=("tune",))
 
 
+def test_test_a_alone_holds_the_same_rows_as_the_full_build(tmp_path):
+    plan = DatasetPlan(shapes=11, human_shapes=0, variants=1, image_size=48, shard_size=4)
+    alone = generate_datasets("trees", tmp_path / "alone", plan, parts=("test_a",))
+    full = generate_datasets("trees", tmp_path / "full", plan, parts=("train",))
+    assert alone == {"test_a": full["test_a"]} and not (tmp_path / "alone" / "train").exists()
+    a, b = SketchDataset(tmp_path / "alone" / "test_a"), SketchDataset(tmp_path / "full" / "test_a")
+    assert sorted(a.shape_id.tolist()) == sorted(b.shape_id.tolist()) == [0, 5, 10]
+    ia, ib = np.argsort(a.shape_id), np.argsort(b.shape_id)
+    np.testing.assert_array_equal(a.batch(ia)["images"], b.batch(ib)["images"])
+    with pytest.raises(InputError, match="unknown part"):
+        generate_datasets("trees", tmp_path / "x", plan, parts=("test_c",))
+
+
 def test_a_resumed_generation_adds_only_the_missing_shapes(tmp_path):
     small = DatasetPlan(shapes=4, human_shapes=0, variants=1, image_size=48, shard_size=2)
     first = generate_datasets("trees", tmp_path, small, parts=("train",))

@@ -116,9 +116,10 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
         ``time.time()`` after which no new training shape is started (the human-like set is
         still written); lets a fixed CPU budget decide the training-set size.
     parts : tuple of str
-        Which parts to write: "train" (train + test_a), "human" (test_b) and/or "tune" (a
-        tuning set drawn like test (a) from ``tune_shapes`` shapes of seeds no other part
-        uses: for choosing inference settings away from the test sets).
+        Which parts to write: "train" (train + test_a), "test_a" (test set (a) alone: its
+        fifth of the shapes, to re-measure a network whose data are gone), "human" (test_b)
+        and/or "tune" (a tuning set drawn like test (a) from ``tune_shapes`` shapes of seeds no
+        other part uses: for choosing inference settings away from the test sets).
     workers : int
         Processes drawing the sketches (1: this process). A shape's sketches depend only on
         its seed, so the datasets hold the same rows whatever the worker count (shards may
@@ -136,7 +137,12 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
     if plan.front_view_only:
         rs = FrontView(rs)
     out = Path(out_dir)
-    folders = {"train": ("train", "test_a"), "human": ("test_b",), "tune": ("tune",)}
+    folders = {"train": ("train", "test_a"), "test_a": ("test_a",), "human": ("test_b",),
+               "tune": ("tune",)}
+    unknown = sorted(set(parts) - set(folders))
+    if unknown:
+        raise InputError(f"unknown part(s) {', '.join(unknown)} (known: {', '.join(folders)})",
+                         field="parts")
     if "tune" in parts and plan.shapes > TUNE_SEED_OFFSET:
         raise InputError(f"with more than {TUNE_SEED_OFFSET} shapes the tuning set's seeds would "
                          "be training shapes", field="shapes")
@@ -153,6 +159,13 @@ def generate_datasets(ruleset: str, out_dir: str | os.PathLike, plan: DatasetPla
                 for seed, rows in _draw_shapes(executor, ruleset, plan, "clean", todo, deadline):
                     (w_test if seed % HELD_OUT_EVERY == 0 else w_train).add_shape(seed, rows)
             counts["train"], counts["test_a"] = w_train.num_rows, w_test.num_rows
+        elif "test_a" in parts:
+            with _writer(out / "test_a", rs, plan, "test_a") as w:
+                todo = [seed for seed in range(0, plan.shapes, HELD_OUT_EVERY)
+                        if seed not in w.done_shape_ids]
+                for seed, rows in _draw_shapes(executor, ruleset, plan, "clean", todo, deadline):
+                    w.add_shape(seed, rows)
+            counts["test_a"] = w.num_rows
         if "human" in parts:
             with _writer(out / "test_b", rs, plan, "test_b") as w:
                 done = w.done_shape_ids
@@ -382,7 +395,8 @@ def _main(argv=None) -> None:
     ap.add_argument("--minutes", type=float, default=None,
                     help="stop starting new training shapes after this many minutes")
     ap.add_argument("--parts", default="train,human",
-                    help="comma-separated: train (train + test_a), human (test_b), tune")
+                    help="comma-separated: train (train + test_a), test_a (alone), human "
+                         "(test_b), tune")
     ap.add_argument("--tune-shapes", type=int, default=0,
                     help="shapes in the tuning set (--parts tune; seeds from 300000)")
     ap.add_argument("--front-view-only", action="store_true")
