@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--formats", default="obj,glb,stl",
                    help="comma-separated mesh formats (obj, glb, stl, ply, off; default obj,glb,stl)")
     p.add_argument("--seed", type=int, default=0, help="seed of the built shapes")
+    p.add_argument("--backend", choices=("auto", "torch", "int8"), default="auto",
+                   help="who runs the network: int8 graphs (onnxruntime, about 2x faster) or "
+                        "torch; auto (default): int8 where the model has graphs")
     p.add_argument("--fit", type=int, default=0, metavar="N",
                    help="re-rank the suggestions by how well their drawings match the sketch, "
                         "fitting each one's continuous parameters with up to N drawings "
@@ -42,7 +45,7 @@ def run(args) -> int:
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not Path(args.sketch).is_file():
         raise InputError("sketch file not found", path=args.sketch)
-    suggester = Suggester.load(args.ruleset, args.model)
+    suggester = Suggester.load(args.ruleset, args.model, backend=args.backend)
     fit = None
     if args.fit:
         from shapefam.sketch2pm.fit import FitConfig

@@ -10,10 +10,11 @@ import torch
 
 from shapefam.errors import InputError
 from shapefam.nn.blocks import fuse_conv_bn
+from shapefam.sketch2pm import int8
 from shapefam.sketch2pm.losses import top_k_combinations
 from shapefam.sketch2pm.networks import discrete_probabilities
 from shapefam.sketch2pm.preprocess import DEFAULT_STROKE_WIDTH, preprocess_sketch
-from shapefam.sketch2pm.train import images_to_input, load
+from shapefam.sketch2pm.train import images_to_input
 from shapefam.sketch2pm.views import SecondLook, second_look_probabilities
 
 MODEL_SETTING = "model"  # second_look default: the setting stored with the model, if any
@@ -60,12 +61,23 @@ class SketchPredictor:
         Read uncertain sketches again, slightly rotated (:mod:`shapefam.sketch2pm.views`).
         "model" (default): as the model's checkpoint says (``meta["second_look"]``; off when
         it says nothing); None: never.
+    backend : "auto", "torch" or "int8"
+        Who runs the network. "int8": the int8 graphs beside the checkpoint
+        (:mod:`shapefam.sketch2pm.int8`), about twice as fast; InputError when there are none
+        for these weights or onnxruntime is missing. "torch": torch in float. "auto" (default):
+        int8 where it can, else torch; the ``SHAPEFAM_BACKEND`` setting replaces it.
+        :attr:`backend` says which one runs.
+    graphs : path or None
+        The folder of int8 graphs; default: ``int8/`` beside the checkpoint the model was loaded
+        from (:func:`shapefam.sketch2pm.suggest.load_network` records it).
     """
 
     def __init__(self, model: torch.nn.Module, *, top_k: int = 3, preprocess: bool = True,
                  stroke_width: int = DEFAULT_STROKE_WIDTH,
-                 second_look: SecondLook | None | str = MODEL_SETTING):
-        self.model = fuse_conv_bn(model)  # an inference copy: batch norms folded
+                 second_look: SecondLook | None | str = MODEL_SETTING, backend: str = "auto",
+                 graphs: str | os.PathLike | None = None):
+        self.model = self._network(model, int8.resolve_backend(backend), graphs)
+        self.backend = getattr(self.model, "backend", "torch")
         self.spec = model.spec
         self.meta = getattr(model, "meta", {})
         self.top_k = int(top_k)
@@ -78,9 +90,31 @@ class SketchPredictor:
             second_look = SecondLook.from_dict(self.meta.get("second_look"))
         self.second_look = second_look
 
+    @staticmethod
+    def _network(model, backend: str, graphs):
+        """The callable that reads inputs: int8 graphs or an inference copy of ``model``."""
+        if backend != "torch":
+            source = getattr(model, "checkpoint_path", None)
+            folder = graphs if graphs is not None else (
+                int8.graphs_dir(source) if source is not None else None)
+            why = None
+            if folder is None:
+                why = "the model was not loaded from a checkpoint file; pass graphs="
+            elif not int8.onnxruntime_available():
+                why = "onnxruntime is not installed"
+            elif int8.graphs_for(model, folder) is None:
+                why = f"no int8 graphs for these weights in {folder}"
+            if why is None:
+                return int8.Int8Network(folder, model.spec)
+            if backend == "int8":
+                raise InputError(f"backend 'int8': {why}", field="backend")
+        return fuse_conv_bn(model)  # an inference copy: batch norms folded
+
     @classmethod
     def load(cls, checkpoint: str | os.PathLike, **kwargs) -> "SketchPredictor":
-        return cls(load(checkpoint), **kwargs)
+        from shapefam.sketch2pm.suggest import load_network
+
+        return cls(load_network(checkpoint), **kwargs)
 
     def prepare(self, image) -> np.ndarray:
         """The network input for ``image`` (path, bytes, PIL image or array): (S, S) uint8."""

@@ -235,16 +235,19 @@ def set_second_look(path: str | os.PathLike, look) -> Path:
 def load_network(path: str | os.PathLike):
     """A network from a sketch2pm checkpoint (:func:`shapefam.sketch2pm.train.load`), a
     compressed one (:func:`compress_checkpoint`) or an ensemble (:func:`ensemble_checkpoint`),
-    in eval mode with its ``meta`` dict."""
+    in eval mode with its ``meta`` dict and ``checkpoint_path``."""
     from shapefam.nn.checkpoint import load_checkpoint
     from shapefam.sketch2pm.train import load
 
     ck = load_checkpoint(path)
     if ck.get("kind") == ENSEMBLE_KIND:
-        return _ensemble_from(ck, path)
-    if ck.get("kind") != COMPACT_KIND:
-        return load(path)
-    return _network_from_compressed(ck, path)
+        model = _ensemble_from(ck, path)
+    elif ck.get("kind") != COMPACT_KIND:
+        model = load(path)
+    else:
+        model = _network_from_compressed(ck, path)
+    model.checkpoint_path = Path(path)  # where SketchPredictor looks for int8 graphs
+    return model
 
 
 def _network_from_compressed(ck: dict, path):
@@ -312,9 +315,10 @@ class Suggester:
 
     @classmethod
     def load(cls, ruleset: str, model_path: str | os.PathLike | None = None, *,
-             threads: int | None = 1) -> "Suggester":
+             threads: int | None = 1, backend: str = "auto") -> "Suggester":
         """A suggester for rule set ``ruleset`` (a name); ``model_path`` defaults to the shipped
-        model. InputError when there is none or the checkpoint is for another rule set."""
+        model. InputError when there is none or the checkpoint is for another rule set.
+        ``backend``: as :class:`~shapefam.sketch2pm.predict.SketchPredictor`'s."""
         from shapefam.procedural import get_ruleset
         from shapefam.sketch2pm.predict import SketchPredictor
 
@@ -326,7 +330,7 @@ class Suggester:
                                  f"{', '.join(models) or 'none'}); pass a checkpoint path",
                                  field="ruleset")
             model_path = models[rs.name]
-        predictor = SketchPredictor(load_network(model_path))
+        predictor = SketchPredictor(load_network(model_path), backend=backend)
         trained_for = predictor.meta.get("ruleset")
         if trained_for and trained_for != rs.name:
             raise InputError(f"checkpoint is for rule set {trained_for!r}, not {rs.name!r}",
