@@ -274,6 +274,7 @@ def cmd_ship(args) -> None:
 
         look = SecondLook(tuple(args.second_look), (), args.second_look_below)
         set_second_look(dst / "model.pt", look)  # before the test sets are read: users get it
+    export_graphs(dst / "model.pt", data_dir(w, "train", args.size))  # likewise
     metrics = json.loads((run / "metrics.json").read_text())
     if init:
         # a retrain of some phases: the kept ones took the time the previous card recorded
@@ -299,6 +300,7 @@ def cmd_ship(args) -> None:
         card = _with_ensemble_note(card, ck, member)
     if look is not None:
         card = with_second_look_note(card, look.to_dict())
+    card = with_backend_note(card, dst / "model.pt", args.ruleset)
     (dst / "MODEL_CARD.md").write_text(card)
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
@@ -314,6 +316,46 @@ def cmd_ship(args) -> None:
                                                   **({"second_look": look.to_dict()} if look else {})},
                                                  indent=1, default=float))
     log.info("shipped %s (%d bytes): %s", dst / "model.pt", (dst / "model.pt").stat().st_size, ev)
+
+
+def export_graphs(checkpoint: Path, train_dir: Path) -> None:
+    """The int8 graphs beside a shipped checkpoint, calibrated on its training sketches; without
+    the exporter's packages the old graphs are removed (they were made from other weights)."""
+    from shapefam.sketch2pm import int8
+    from shapefam.sketch2pm.suggest import load_network
+
+    model = load_network(checkpoint)
+    try:
+        x = int8.calibration_inputs(train_dir, model.spec.image_size)
+        int8.export_int8(model, x, int8.graphs_dir(checkpoint))
+    except int8.InputError as exc:
+        log.warning("no int8 graphs for %s (%s); it runs in torch", checkpoint, exc)
+        shutil.rmtree(int8.graphs_dir(checkpoint), ignore_errors=True)
+
+
+def with_backend_note(card: str, checkpoint: Path, ruleset: str) -> str:
+    """The card's line on who runs the network (the int8 graphs, where they were exported),
+    after its Network line; an earlier such line is replaced."""
+    import json as _json
+
+    from shapefam.sketch2pm import int8
+
+    lines = [ln for ln in card.splitlines() if not ln.startswith("* **Backend**")]
+    folder = int8.graphs_dir(checkpoint)
+    if (folder / int8.MANIFEST).is_file():
+        m = _json.loads((folder / int8.MANIFEST).read_text())
+        sizes = ", ".join(f"`{p.name}` {p.stat().st_size / 1e6:.1f} MB"
+                          for p in sorted(folder.glob("*.onnx")))
+        note = (f"* **Backend**: int8 graphs in `int8/` ({sizes}; static QDQ quantization: "
+                f"per-channel int8 weights, uint8 activations calibrated on "
+                f"{m['calibration_sketches']} training sketches) run by onnxruntime, about twice "
+                f"as fast as torch (docs/sketch2pm.md, \"int8 inference\"); made by `python -m "
+                f"shapefam.sketch2pm.int8 model.pt --calibration WORK/{ruleset}/train`. Torch reads "
+                f"`model.pt` where onnxruntime is missing or `SHAPEFAM_BACKEND=torch` is set.")
+    else:
+        note = "* **Backend**: torch (no int8 graphs were exported)."
+    at = next((i + 1 for i, ln in enumerate(lines) if ln.startswith("* **Network**")), len(lines))
+    return "\n".join(lines[:at] + [note] + lines[at:]) + ("\n" if card.endswith("\n") else "")
 
 
 def _with_ensemble_note(card: str, ck: dict, member) -> str:
@@ -803,11 +845,17 @@ def cmd_speed(args) -> None:
         sizes = tuple(len(p.values) for p in rs.space.discrete)
         variants = {}
         if r in shipped:
-            variants["compact two-branch (shipped)"] = SketchPredictor(load_network(shipped[r]))
-            look = variants["compact two-branch (shipped)"].second_look
-            if look is not None:  # the slowest case: every sketch unsure
-                variants["compact two-branch (shipped), second look at every sketch"] = SketchPredictor(
-                    load_network(shipped[r]), second_look=dataclasses.replace(look, below=1.0))
+            # what users get (int8 graphs where they were exported), and torch on the same
+            # weights; the slowest case of each: every sketch unsure, so the second look is taken
+            net = load_network(shipped[r])
+            for backend in ("auto", "torch"):
+                pred = SketchPredictor(net, backend=backend)
+                tag = "" if backend == "auto" else ", torch backend"
+                variants[f"compact two-branch (shipped{tag})"] = pred
+                if pred.second_look is not None:
+                    variants[f"compact two-branch (shipped{tag}), second look at every sketch"] = \
+                        SketchPredictor(net, backend=backend,
+                                        second_look=dataclasses.replace(pred.second_look, below=1.0))
         for backbone in ("compact", "alexnet"):
             size = MODEL_SIZE if backbone == "compact" else BACKBONES[backbone].default_image_size
             torch.manual_seed(0)
@@ -827,10 +875,10 @@ def cmd_speed(args) -> None:
         for name, pred in variants.items():
             sug = sugs[name]
             pre = [_timed(lambda: pred.prepare(imgs[i % len(imgs)])) for i in range(args.repeats)]
-            row = {"ruleset": r, "model": name, "threads": args.threads,
+            row = {"ruleset": r, "model": name, "threads": args.threads, "backend": pred.backend,
                    "sketch_to_top3_ms": 1000 * statistics.median(timings[name][2:]),
                    "preprocess_ms": 1000 * statistics.median(pre)}
-            if ("shipped" in name and "every sketch" not in name
+            if ("shipped" in name and "every sketch" not in name and "torch backend" not in name
                     or "random" in name and "compact" in name and r not in shipped):
                 # a shape's build time depends on what was suggested (a tree's leaf count),
                 # so every example sketch's top-3 is built: the median and the slowest sketch
@@ -1208,16 +1256,18 @@ def markdown(results: dict) -> str:
         lines += ["## Speed", "", "Batch 1, median over repeats, "
                   "on the shared 2-core CPU (noisy; rerun on a quiet machine). Sketch -> top-3 "
                   "includes preprocessing (crop, centre, thin, re-stroke), the network and the "
-                  "ranking. Targets: <= 20 ms per sketch, top-3 meshes <= 300 ms. Meshes: the "
+                  "ranking; backend int8: the int8 graphs run by onnxruntime, torch: the same "
+                  "weights in float. Targets: <= 20 ms per sketch, top-3 meshes <= 300 ms. Meshes: the "
                   "top-3 of each bundled example sketch built, median over the sketches "
                   "(slowest sketch in brackets).", "",
-                  "| rule set | model | torch threads | sketch -> top-3 (ms) | of which preprocessing (ms) | build top-3 meshes (ms) |",
-                  "|---|---|---|---|---|---|"]
+                  "| rule set | model | backend | threads | sketch -> top-3 (ms) | of which preprocessing (ms) | build top-3 meshes (ms) |",
+                  "|---|---|---|---|---|---|---|"]
         for row in sorted(sp["rows"], key=lambda q: (q["ruleset"], q.get("threads", 0))):
             build = f"{row['build_top3_ms']:.0f}" if "build_top3_ms" in row else "-"
             if "build_top3_slowest_ms" in row:
                 build += f" ({row['build_top3_slowest_ms']:.0f})"
-            lines.append(f"| {row['ruleset']} | {row['model']} | {row.get('threads', '?')} | "
+            lines.append(f"| {row['ruleset']} | {row['model']} | {row.get('backend', 'torch')} | "
+                         f"{row.get('threads', '?')} | "
                          f"{row['sketch_to_top3_ms']:.1f} | {row['preprocess_ms']:.1f} | {build} |")
         lines.append("")
     hu = results.get("human")

@@ -436,7 +436,7 @@ def cmd_second_look(args) -> dict:
         sizes = pred.spec.discrete_sizes
         table = np.array(list(itertools.product(*[range(n) for n in sizes])), dtype=np.int64)
     out = {"ruleset": args.ruleset, "model": str(args.model or "shipped"), "views": look.to_dict(),
-           "sets": {}}
+           "backend": pred.backend, "sets": {}}
     for spec in args.data:
         name, _, folder = spec.partition("=")
         ds = SketchDataset(folder)
@@ -466,6 +466,72 @@ def cmd_second_look(args) -> dict:
                          "top1": float(hit[:, 0].mean()), "top3": float(hit.any(1).mean())})
             print(name, rows[-1])
         out["sets"][name] = {"folder": folder, "sketches": len(ds), "rows": rows}
+    return out
+
+
+def cmd_backends(args) -> dict:
+    """The torch and int8 backends (shapefam.sketch2pm.int8) on the same sketches, paired: top-1
+    and top-3 (valid-only ranking), regression error, and where their readings differ; as drawn
+    and with the model's second look."""
+    import torch
+
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.evaluate import evaluate_predictions
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import load_network, rank_combinations, shipped_models, valid_combination_table
+    from shapefam.sketch2pm.train import images_to_input
+
+    torch.set_num_threads(2)
+    rs = get_ruleset(args.ruleset)
+    table = valid_combination_table(rs)
+    path = args.model or shipped_models()[args.ruleset]
+    model = load_network(path)
+    preds = {(b, look): SketchPredictor(model, preprocess=False, backend=b,
+                                        **({} if look else {"second_look": None}))
+             for b in ("torch", "int8") for look in (False, True)}
+    out = {"ruleset": args.ruleset, "model": str(args.model or "shipped"),
+           "second_look": preds["torch", True].second_look and preds["torch", True].second_look.to_dict(),
+           "sets": {}}
+    for spec in args.data:
+        name, _, folder = spec.partition("=")
+        ds = SketchDataset(folder)
+        n = len(ds) if args.limit is None else min(args.limit, len(ds))
+        got = {k: {"combos": [], "cont": []} for k in preds}
+        rows = {"discrete": [], "continuous": [], "mask": []}
+        with torch.inference_mode():
+            for i in range(0, n, 256):
+                b = ds.batch(np.arange(i, min(i + 256, n)))
+                x = images_to_input(b["images"], model.spec.image_size)
+                for k, pred in preds.items():
+                    cont, probs = pred.read(x)
+                    got[k]["combos"].append(rank_combinations([p.numpy() for p in probs], table, 3)[0])
+                    got[k]["cont"].append(cont.numpy())
+                for key in rows:
+                    rows[key].append(b[key])
+        rows = {k: np.concatenate(v) for k, v in rows.items()}
+        entry = {"folder": folder, "sketches": int(n)}
+        for look in (False, True):
+            reading = "second look" if look else "as drawn"
+            r = {}
+            hits = {}
+            for b in ("torch", "int8"):
+                combos = np.concatenate(got[b, look]["combos"])
+                cont = np.concatenate(got[b, look]["cont"])
+                got[b, look] = {"combos": combos, "cont": cont}
+                r[b] = evaluate_predictions(combos, cont, rows, visible=rs.space.visible())
+                hits[b] = (combos[:, 0] == rows["discrete"]).all(1)
+            same = (got["torch", look]["combos"][:, 0] == got["int8", look]["combos"][:, 0]).all(1)
+            dc = np.abs(got["torch", look]["cont"] - got["int8", look]["cont"])[rows["mask"].astype(bool)]
+            r["top1_agreement"] = float(same.mean())
+            r["only_torch_right"] = int((hits["torch"] & ~hits["int8"]).sum())
+            r["only_int8_right"] = int((hits["int8"] & ~hits["torch"]).sum())
+            r["continuous_abs_diff_mean"] = float(dc.mean()) if dc.size else float("nan")
+            r["continuous_abs_diff_p99"] = float(np.quantile(dc, 0.99)) if dc.size else float("nan")
+            entry[reading] = r
+            print(name, reading, {b: {k: round(v, 4) for k, v in r[b].items()} for b in ("torch", "int8")},
+                  {k: v for k, v in r.items() if k not in ("torch", "int8")})
+        out["sets"][name] = entry
     return out
 
 
@@ -722,13 +788,35 @@ def markdown(res: dict) -> str:
     for r, d in res.get("second_look", {}).items():
         views = d["views"]
         lines += [f"## A second look at unsure sketches, {r} (`second-look`)", "",
-                  f"Model: {d['model']}. Extra readings turned by {views['angles']} degrees and zoomed by "
+                  f"Model: {d['model']} (backend: {d.get('backend', 'torch')}). Extra readings turned by "
+                  f"{views['angles']} degrees and zoomed by "
                   f"{views['zooms'] or 'none'}; their probabilities averaged with the drawing's where "
                   "its best reading is under the threshold (0: never, 1: always).", "",
                   "| set | sketches | threshold | looked again | top-1 | top-3 |", "|---|---|---|---|---|---|"]
         for name, st in d["sets"].items():
             lines += [f"| {name} | {st['sketches']} | {row['below']:g} | {row['looked']:.1%} | "
                       f"{row['top1']:.2%} | {row['top3']:.2%} |" for row in st["rows"]]
+        lines.append("")
+    for r, d in res.get("backends", {}).items():
+        look = d.get("second_look")
+        lines += [f"## torch and int8 backends on the same sketches, {r} (`backends`)", "",
+                  f"Model: {d['model']}. Top-1 / top-3 with valid-only ranking and the regression "
+                  "error; agreement: the same top-1 combination; discordant: sketches only one "
+                  "backend read right. Second look: "
+                  + (f"turned {look['angles']} degrees below {look['below']}" if look else "none")
+                  + ".", "",
+                  "| set | sketches | reading | torch top-1 | int8 top-1 | torch top-3 | int8 top-3 | "
+                  "torch regression | int8 regression | agreement | only torch right | only int8 right | "
+                  "mean abs. continuous difference |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for name, st in d["sets"].items():
+            for reading in ("as drawn", "second look"):
+                q = st[reading]
+                t, i = q["torch"], q["int8"]
+                lines.append(f"| {name} | {st['sketches']} | {reading} | {t['top1']:.2%} | {i['top1']:.2%} | "
+                             f"{t['top3']:.2%} | {i['top3']:.2%} | {_pct(t['regression_error'])} | "
+                             f"{_pct(i['regression_error'])} | {q['top1_agreement']:.2%} | "
+                             f"{q['only_torch_right']} | {q['only_int8_right']} | "
+                             f"{q['continuous_abs_diff_mean']:.4f} |")
         lines.append("")
     if "ridge" in res:
         for r, d in res["ridge"].items():
@@ -803,6 +891,13 @@ def main(argv=None) -> None:
                    help="thresholds on the best reading's probability (1.0: every sketch)")
     p.add_argument("--name", help="entry name (default: the rule set)")
     p.set_defaults(func=cmd_second_look, key="second_look")
+    p = sub.add_parser("backends", help="the torch and int8 backends on the same sketches")
+    p.add_argument("--ruleset", required=True)
+    p.add_argument("--model", help="checkpoint with int8 graphs beside it (default: the shipped model)")
+    p.add_argument("--data", nargs="+", required=True, metavar="NAME=DIR")
+    p.add_argument("--limit", type=int, default=None, help="read only the first N sketches of each")
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_backends, key="backends")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -810,7 +905,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     result = args.func(args)
     results = _load()  # read after the (long) measurement: another run may have saved meanwhile
-    if args.key in ("lookalikes", "confusions", "mirror", "real_pair", "second_look"):   # one entry per rule set (or --name)
+    if args.key in ("lookalikes", "confusions", "mirror", "real_pair", "second_look",
+                    "backends"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:
         results[args.key] = result

@@ -262,3 +262,21 @@ def test_card_of_a_model_with_a_second_look_says_how_it_reads(bench):
     assert "* **Inference**: where the best reading's probability is under 0.95" in head
     assert "turned by +4, -4 degrees" in head and "--second-look 4 -4 --second-look-below 0.95" in head
     assert rest == "\n\n| set |\n"
+
+
+def test_card_says_which_backend_runs_the_network(bench, tmp_path):
+    import json
+
+    card = "# m\n\n* **Network**: two-branch.\n* **Data**: drawings.\n"
+    ck = tmp_path / "model.pt"
+    text = bench.with_backend_note(card, ck, "trees")
+    assert "* **Backend**: torch (no int8 graphs" in text
+    (tmp_path / "int8").mkdir()
+    (tmp_path / "int8" / "manifest.json").write_text(json.dumps({"calibration_sketches": 64}))
+    (tmp_path / "int8" / "classification.onnx").write_bytes(b"x" * 2_300_000)
+    again = bench.with_backend_note(text, ck, "trees")
+    lines = again.splitlines()
+    assert sum(ln.startswith("* **Backend**") for ln in lines) == 1  # replaced, not added
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("* **Backend**"))
+    assert lines[at - 1].startswith("* **Network**") and "`classification.onnx` 2.3 MB" in lines[at]
+    assert "64 training sketches" in lines[at] and "--calibration WORK/trees/train" in lines[at]
