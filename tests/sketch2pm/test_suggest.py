@@ -224,6 +224,9 @@ def test_cli_suggest(models, tmp_path, capsys):
     assert rc == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert len(summary["suggestions"]) == 3
+    assert summary["backend"] == "torch"  # a test model has no int8 graphs beside it
+    with pytest.raises(InputError, match="backend 'int8'"):
+        Suggester.load("containers", models["containers"], backend="int8")
     assert (tmp_path / "out" / "suggestion_3.glb").is_file()
     (tmp_path / "blank.png").write_bytes(b"\x89PNG not really")
     assert main(["suggest", str(tmp_path / "blank.png"), "--ruleset", "containers",

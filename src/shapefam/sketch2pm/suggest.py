@@ -640,7 +640,8 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
                                     preview_image(suggester.ruleset, shape, preview_size)).name
         entries.append({**s.to_dict(), "seed": int(seed), "files": files})
     summary = {"ruleset": suggester.ruleset.name, "ruleset_version": suggester.ruleset.version,
-               "model": str(suggester.model_path or ""), "k": int(k),
+               "model": str(suggester.model_path or ""),
+               "backend": getattr(suggester.predictor, "backend", "torch"), "k": int(k),
                "sketch": "sketch.png", "suggestions": entries}
     if fit is not None:
         summary["fit"] = {"steps": list(fit.steps), "max_evaluations": int(fit.max_evaluations),
