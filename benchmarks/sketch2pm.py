@@ -274,7 +274,10 @@ def cmd_ship(args) -> None:
 
         look = SecondLook(tuple(args.second_look), (), args.second_look_below)
         set_second_look(dst / "model.pt", look)  # before the test sets are read: users get it
-    export_graphs(dst / "model.pt", data_dir(w, "train", args.size))  # likewise
+    if args.int8:
+        export_graphs(dst / "model.pt", data_dir(w, "train", args.size))  # likewise
+    else:
+        shutil.rmtree(dst / "int8", ignore_errors=True)  # made from other weights
     metrics = json.loads((run / "metrics.json").read_text())
     if init:
         # a retrain of some phases: the kept ones took the time the previous card recorded
@@ -300,7 +303,8 @@ def cmd_ship(args) -> None:
         card = _with_ensemble_note(card, ck, member)
     if look is not None:
         card = with_second_look_note(card, look.to_dict())
-    card = with_backend_note(card, dst / "model.pt", args.ruleset)
+    card = with_backend_note(card, dst / "model.pt", args.ruleset,
+                             "" if args.int8 else "`ship --no-int8`")
     (dst / "MODEL_CARD.md").write_text(card)
     (dst / "metrics.json").write_text(json.dumps({"train": metrics.get("final", {}),
                                                   "seconds": metrics.get("seconds"),
@@ -333,9 +337,10 @@ def export_graphs(checkpoint: Path, train_dir: Path) -> None:
         shutil.rmtree(int8.graphs_dir(checkpoint), ignore_errors=True)
 
 
-def with_backend_note(card: str, checkpoint: Path, ruleset: str) -> str:
-    """The card's line on who runs the network (the int8 graphs, where they were exported),
-    after its Network line; an earlier such line is replaced."""
+def with_backend_note(card: str, checkpoint: Path, ruleset: str, why_torch: str = "") -> str:
+    """The card's line on who runs the network (the int8 graphs, where they were exported;
+    ``why_torch`` says why they were not), after its Network line; an earlier such line is
+    replaced."""
     import json as _json
 
     from shapefam.sketch2pm import int8
@@ -353,7 +358,8 @@ def with_backend_note(card: str, checkpoint: Path, ruleset: str) -> str:
                 f"shapefam.sketch2pm.int8 model.pt --calibration WORK/{ruleset}/train`. Torch reads "
                 f"`model.pt` where onnxruntime is missing or `SHAPEFAM_BACKEND=torch` is set.")
     else:
-        note = "* **Backend**: torch (no int8 graphs were exported)."
+        note = "* **Backend**: torch (no int8 graphs were exported" + (
+            f": {why_torch})." if why_torch else ").")
     at = next((i + 1 for i, ln in enumerate(lines) if ln.startswith("* **Network**")), len(lines))
     return "\n".join(lines[:at] + [note] + lines[at:]) + ("\n" if card.endswith("\n") else "")
 
@@ -850,6 +856,8 @@ def cmd_speed(args) -> None:
             net = load_network(shipped[r])
             for backend in ("auto", "torch"):
                 pred = SketchPredictor(net, backend=backend)
+                if backend == "torch" and variants["compact two-branch (shipped)"].backend == "torch":
+                    break  # what users get is torch already (no int8 graphs)
                 tag = "" if backend == "auto" else ", torch backend"
                 variants[f"compact two-branch (shipped{tag})"] = pred
                 if pred.second_look is not None:
@@ -1356,6 +1364,9 @@ def main(argv=None) -> None:
                    help="store a second look at unsure sketches in the shipped model: the "
                         "classifier also reads them turned by these angles (trees: 4 -4; choose "
                         "with sketch2pm_diagnostics.py second-look on a tuning set)")
+    p.add_argument("--no-int8", dest="int8", action="store_false",
+                   help="ship no int8 graphs: the model runs in torch (jewelry: its int8 graphs "
+                        "read test (a) 96.8 %% against torch's 97.2 %%)")
     p.add_argument("--second-look-below", type=float, default=0.95,
                    help="the best reading's probability under which a sketch is read again")
     p.set_defaults(func=cmd_ship)

@@ -163,7 +163,7 @@ def test_calibration_inputs_are_checked(toy_data, tmp_path):
         assert not (tmp_path / "int8").exists()
 
 
-@pytest.mark.parametrize("ruleset", ("containers", "jewelry", "trees"))
+@pytest.mark.parametrize("ruleset", ("containers", "trees"))
 def test_shipped_models_carry_matching_int8_graphs(ruleset):
     path = shipped_models()[ruleset]
     model = load_network(path)
@@ -171,3 +171,13 @@ def test_shipped_models_carry_matching_int8_graphs(ruleset):
     assert SketchPredictor(model).backend == "int8"
     total = sum(p.stat().st_size for p in int8.graphs_dir(path).glob("*.onnx"))
     assert total < 10_000_000
+    # the card says so
+    assert "* **Backend**: int8 graphs" in (path.parent / "MODEL_CARD.md").read_text()
+
+
+def test_jewelry_runs_in_torch_as_its_card_says():
+    # its int8 graphs read test (a) under the 97 % target (docs/sketch2pm.md, int8 inference)
+    path = shipped_models()["jewelry"]
+    assert not int8.graphs_dir(path).exists()
+    assert SketchPredictor(load_network(path)).backend == "torch"
+    assert "* **Backend**: torch" in (path.parent / "MODEL_CARD.md").read_text()

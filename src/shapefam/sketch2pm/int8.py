@@ -110,13 +110,17 @@ class _Calibration:
     """onnxruntime's calibration reader over a (N, 1, S, S) float array, in small batches."""
 
     def __init__(self, x: np.ndarray, batch: int = 16):
-        self._batches = iter([{"image": x[i:i + batch]} for i in range(0, len(x), batch)])
+        self._batches = [{"image": x[i:i + batch]} for i in range(0, len(x), batch)]
+        self._next = 0
 
     def get_next(self):
-        return next(self._batches, None)
+        if self._next == len(self._batches):
+            return None
+        self._next += 1
+        return self._batches[self._next - 1]
 
-    def rewind(self):  # newer onnxruntime versions may call it
-        pass
+    def rewind(self):  # a calibrator that reads the data twice calls it
+        self._next = 0
 
 
 def branch_side(spec, branch: str) -> int:
@@ -176,15 +180,16 @@ def export_int8(model: torch.nn.Module, calibration: torch.Tensor, folder: str |
             example = torch.from_numpy(bx[:2].copy())
             with torch.inference_mode(False), torch.no_grad():
                 _quiet_export(wrapped, (example,), str(float_path), dynamo=True,
-                                  input_names=["image"],
-                                  output_names=[f"out{i}" for i in range(n_out)],
-                                  dynamic_shapes=({0: torch.export.Dim("batch", min=1)},),
-                                  verbose=False)
+                              input_names=["image"],
+                              output_names=[f"out{i}" for i in range(n_out)],
+                              dynamic_shapes=({0: torch.export.Dim("batch", min=1)},),
+                              verbose=False)
             settings = dict(QUANTIZATION)
             # the first convolution stays in float: quantized, it cost the trees classifier
-            # 0.5 points of top-1 on 3000 held-out drawings (95.6 -> 95.1 %); kept in float the
+            # 0.5 points of top-1 on 3000 tuning drawings (95.6 -> 95.1 %); kept in float the
             # int8 graph scored 95.8 % at the same speed
-            settings["nodes_to_exclude"] = _first_conv(float_path)
+            settings["nodes_to_exclude"] = _first_conv(float_path) + list(
+                settings.get("nodes_to_exclude", ()))
             quantize_static(str(float_path), str(done / BRANCH_FILES[branch]),
                             _Calibration(bx), quant_format=QuantFormat.QDQ,
                             per_channel=settings.pop("per_channel"),
@@ -265,6 +270,9 @@ class Int8Network:
             opts.inter_op_num_threads = 1
             opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
             opts.log_severity_level = 3
+            # no busy-waiting between runs: on a 2-core machine onnxruntime's spinning workers
+            # took the cores from torch and from the next sketch's preprocessing
+            opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
             self._sessions[key] = ort.InferenceSession(str(self.folder / BRANCH_FILES[branch]),
                                                        opts, providers=["CPUExecutionProvider"])
         return self._sessions[key]
