@@ -44,6 +44,7 @@ def test_suggestions_page_writes_rows_and_agreement(tmp_path, tree_model):
     assert len(data["sketches"]) == 2 and all(len(r["suggestions"]) == 3 for r in data["sketches"])
     html = (tmp_path / "index.html").read_text()
     assert html.count("<img") == 2 and "rows/trees_000.png" in html
+    assert "NN retrieval" not in html and "nan" not in html  # no baseline to report
 
 
 def test_random_baseline_does_not_depend_on_sketch_order(tmp_path, tree_model):

@@ -213,8 +213,10 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
                                 "retrieval": float(np.mean(a["retrieval"])) if a["retrieval"] else float("nan"),
                                 "ours_beats_random": float(np.mean(np.array(a["ours"]) < np.array(a["random"])))}
                             for r, a in per_rs.items()}}
-    lines = [f"{r}: ours {v['ours']:.3f} (top-1 {v['ours_top1']:.3f}), random {v['random']:.3f}, "
-             f"NN retrieval {v['retrieval']:.3f} over {v['n']} sketches"
+    # without training sketches to retrieve from (the demo) there is no retrieval baseline
+    lines = [f"{r}: ours {v['ours']:.3f} (top-1 {v['ours_top1']:.3f}), random {v['random']:.3f}"
+             + (f", NN retrieval {v['retrieval']:.3f}" if np.isfinite(v["retrieval"]) else "")
+             + f" over {v['n']} sketches"
              for r, v in summary["rulesets"].items()]
     page = write_gallery_page(out / "index.html", title, list(sections.items()),
                               note=(note + " Agreement (chamfer distance of normalized strokes, "
