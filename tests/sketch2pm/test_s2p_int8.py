@@ -112,6 +112,24 @@ def test_graphs_of_other_weights_are_never_used(exported, tmp_path, caplog):
     assert "damaged" in caplog.text
 
 
+@EXPORT
+def test_a_damaged_graph_file_is_named_and_torch_runs_instead(exported, tmp_path, caplog):
+    import shutil
+
+    ck = tmp_path / "run" / exported.name
+    ck.parent.mkdir()
+    shutil.copyfile(exported, ck)
+    shutil.copytree(int8.graphs_dir(exported), int8.graphs_dir(ck))
+    (int8.graphs_dir(ck) / "classification.onnx").write_bytes(b"not a graph")
+    model = load_network(ck)
+    with caplog.at_level(logging.WARNING):
+        assert SketchPredictor(model, preprocess=False).backend == "torch"
+    assert "classification.onnx" in caplog.text
+    with pytest.raises(InputError, match="cannot load int8 graph") as exc:
+        SketchPredictor(model, preprocess=False, backend="int8")
+    assert "classification.onnx" in str(exc.value)
+
+
 def test_a_network_from_no_file_runs_in_torch_unless_int8_is_demanded(toy_data):
     from shapefam.sketch2pm.networks import ModelSpec, build_model
 

@@ -254,6 +254,13 @@ class Int8Network:
         manifest = json.loads((self.folder / MANIFEST).read_text())
         self.branches = tuple(manifest["branches"])
         self._sessions: dict = {}
+        for branch in self.branches:  # open each graph now: a damaged file fails here, named
+            try:
+                self._session(branch)
+            except Exception as exc:  # onnxruntime raises its own types
+                raise InputError(f"cannot load int8 graph ({type(exc).__name__}: "
+                                 f"{str(exc).splitlines()[0][:200]})",
+                                 path=self.folder / BRANCH_FILES[branch]) from exc
 
     def _feed(self, x: torch.Tensor, branch: str) -> dict:
         x = branch_input(x.detach().float(), self.spec, branch)

@@ -2,6 +2,7 @@
 discrete combinations ranked by joint probability (thesis section 2.3.3)."""
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass
 
@@ -16,6 +17,8 @@ from shapefam.sketch2pm.networks import discrete_probabilities
 from shapefam.sketch2pm.preprocess import DEFAULT_STROKE_WIDTH, preprocess_sketch
 from shapefam.sketch2pm.train import images_to_input
 from shapefam.sketch2pm.views import SecondLook, second_look_probabilities
+
+log = logging.getLogger(__name__)
 
 MODEL_SETTING = "model"  # second_look default: the setting stored with the model, if any
 
@@ -105,7 +108,12 @@ class SketchPredictor:
             elif int8.graphs_for(model, folder) is None:
                 why = f"no int8 graphs for these weights in {folder}"
             if why is None:
-                return int8.Int8Network(folder, model.spec)
+                try:
+                    return int8.Int8Network(folder, model.spec)
+                except InputError as exc:
+                    why = str(exc)
+                    if backend != "int8":
+                        log.warning("running in torch: %s", why)
             if backend == "int8":
                 raise InputError(f"backend 'int8': {why}", field="backend")
         return fuse_conv_bn(model)  # an inference copy: batch norms folded
