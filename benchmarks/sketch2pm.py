@@ -325,6 +325,7 @@ def cmd_ship(args) -> None:
 def export_graphs(checkpoint: Path, train_dir: Path) -> None:
     """The int8 graphs beside a shipped checkpoint, calibrated on its training sketches; without
     the exporter's packages the old graphs are removed (they were made from other weights)."""
+    from shapefam.errors import InputError
     from shapefam.sketch2pm import int8
     from shapefam.sketch2pm.suggest import load_network
 
@@ -332,7 +333,7 @@ def export_graphs(checkpoint: Path, train_dir: Path) -> None:
     try:
         x = int8.calibration_inputs(train_dir, model.spec.image_size)
         int8.export_int8(model, x, int8.graphs_dir(checkpoint))
-    except int8.InputError as exc:
+    except InputError as exc:
         log.warning("no int8 graphs for %s (%s); it runs in torch", checkpoint, exc)
         shutil.rmtree(int8.graphs_dir(checkpoint), ignore_errors=True)
 
@@ -341,14 +342,12 @@ def with_backend_note(card: str, checkpoint: Path, ruleset: str, why_torch: str 
     """The card's line on who runs the network (the int8 graphs, where they were exported;
     ``why_torch`` says why they were not), after its Network line; an earlier such line is
     replaced."""
-    import json as _json
-
     from shapefam.sketch2pm import int8
 
     lines = [ln for ln in card.splitlines() if not ln.startswith("* **Backend**")]
     folder = int8.graphs_dir(checkpoint)
     if (folder / int8.MANIFEST).is_file():
-        m = _json.loads((folder / int8.MANIFEST).read_text())
+        m = json.loads((folder / int8.MANIFEST).read_text())
         sizes = ", ".join(f"`{p.name}` {p.stat().st_size / 1e6:.1f} MB"
                           for p in sorted(folder.glob("*.onnx")))
         note = (f"* **Backend**: int8 graphs in `int8/` ({sizes}; static QDQ quantization: "

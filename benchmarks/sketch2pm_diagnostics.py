@@ -641,6 +641,8 @@ def cmd_real_pair(args) -> dict:
             groups = [r["group"] for r in runs[0]]
     res = {"ruleset": args.ruleset, "model_a": getattr(args, "label_a", None) or str(args.a),
            "model_b": getattr(args, "label_b", None) or str(args.b), "seeds": list(args.seeds),
+           "backend_a": getattr(args, "backend_a", None) or "auto",
+           "backend_b": getattr(args, "backend_b", None) or "auto",
            **paired_agreement(scores["a"], scores["b"]),
            "top1_changed": int(sum(x[0] != y[0] for x, y in zip(reads["a"], reads["b"]))),
            "categories": {g: {"sketches": int(sum(x == g for x in groups)),
