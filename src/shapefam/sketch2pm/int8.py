@@ -2,9 +2,10 @@
 
 The shipped networks store their weights as int8 but torch runs them in float. Exported to ONNX
 and quantized statically (QDQ, per-channel int8 weights, uint8 activations calibrated on
-training sketches), onnxruntime runs the trees network at batch 1 in about half the time of
-torch channels-last on this CPU (4.3 vs 8.5 ms for both branches, one thread), with the same
-top-1 on held-out drawings (docs/sketch2pm.md, "int8 inference").
+training sketches), onnxruntime runs them at batch 1 in about half the time of torch
+channels-last on this CPU: a whole trees suggestion took 6.4 against 11.9 ms at one thread.
+On held-out drawings containers and trees read within 0.3 points of torch's top-1; jewelry lost
+0.3 points and ships without graphs (docs/sketch2pm.md, "int8 inference").
 
 Each branch is its own graph (``regression.onnx``, ``classification.onnx``), so the second look
 reads warped copies through the classifier alone and no weight is stored twice. The graphs live
@@ -239,9 +240,9 @@ def _quiet_export(*args, **kwargs) -> None:
 class Int8Network:
     """Int8 graphs called like the torch network: ``net(x, branches) -> ModelOutput``.
 
-    One onnxruntime session per branch and thread count, made when first needed: the session's
-    thread count is torch's at call time, so :class:`~shapefam.sketch2pm.suggest.Suggester`'s
-    ``threads`` holds for both backends.
+    One onnxruntime session per branch and thread count: the session's thread count is torch's
+    at call time, so :class:`~shapefam.sketch2pm.suggest.Suggester`'s ``threads`` holds for both
+    backends. Those for the current count are made at once, so a damaged file fails here.
     """
 
     backend = "int8"
