@@ -280,3 +280,25 @@ def test_card_says_which_backend_runs_the_network(bench, tmp_path):
     at = next(i for i, ln in enumerate(lines) if ln.startswith("* **Backend**"))
     assert lines[at - 1].startswith("* **Network**") and "`classification.onnx` 2.3 MB" in lines[at]
     assert "64 training sketches" in lines[at] and "--calibration WORK/trees/train" in lines[at]
+
+
+def test_ship_exports_graphs_for_the_shipped_weights_and_drops_them_when_it_cannot(
+        bench, toy_data, tmp_path, caplog):
+    import logging
+
+    pytest.importorskip("onnxscript", reason="exporting needs onnx and onnxscript")
+    from shapefam.sketch2pm import int8
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import compress_checkpoint, load_network
+    from shapefam.sketch2pm.train import train
+
+    tiny = dict(ruleset="toy", hidden=(16,), batch_size=16, num_threads=1, epochs=1)
+    best = train(TrainConfig.fast(image_size=32, **tiny), toy_data, tmp_path / "run").best_checkpoint
+    shipped = compress_checkpoint(best, tmp_path / "models" / "model.pt")
+    bench.export_graphs(shipped, toy_data)
+    assert SketchPredictor(load_network(shipped)).backend == "int8"
+    # no training sketches to calibrate on: the graphs (of whatever weights) are removed
+    with caplog.at_level(logging.WARNING):
+        bench.export_graphs(shipped, tmp_path / "missing")
+    assert not int8.graphs_dir(shipped).exists() and "runs in torch" in caplog.text
