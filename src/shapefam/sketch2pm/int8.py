@@ -248,8 +248,6 @@ class Int8Network:
     backend = "int8"
 
     def __init__(self, folder: str | os.PathLike, spec):
-        import onnxruntime  # noqa: F401  (fail here, not at the first sketch)
-
         self.folder = Path(folder)
         self.spec = spec
         manifest = json.loads((self.folder / MANIFEST).read_text())
