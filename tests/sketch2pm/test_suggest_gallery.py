@@ -29,6 +29,18 @@ def test_sketch_row_layout():
     assert row.shape == (320, 640, 3)
 
 
+def test_a_long_suggestion_label_is_never_cut_off():
+    from shapefam.sketch2pm.human_gallery import TILE, _label
+
+    white = np.full((TILE, TILE, 3), 255, np.uint8)
+    ink = lambda tile: np.argwhere((tile != 255).any(2))  # noqa: E731
+    long = ink(_label(white, "1. 0.83+vase-solid-pedestal-with-a-rather-long-name+handle_two"))
+    assert long[:, 1].max() < TILE - 2 and long[:, 0].max() < TILE // 2
+    # one line per value: the label is taller than a single line's
+    one = ink(_label(white, "sketch"))
+    assert long[:, 0].max() > one[:, 0].max() + 8
+
+
 def test_suggestions_page_writes_rows_and_agreement(tmp_path, tree_model):
     from PIL import Image
 

@@ -70,8 +70,16 @@ def _tile(img: np.ndarray, size: int = TILE) -> np.ndarray:
 
 
 def _label(tile: np.ndarray, text: str) -> np.ndarray:
+    """``text`` in the tile's top-left corner, one line per ``+``-joined value (a suggestion's
+    discrete values), the font shrunk until the longest line fits: a label is never cut off."""
     out = tile.copy()
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (200, 40, 40), 1, cv2.LINE_AA)
+    lines = text.split("+")
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4
+    widest = max(cv2.getTextSize(line, font, scale, 1)[0][0] for line in lines)
+    scale *= min(1.0, (tile.shape[1] - 8) / max(widest, 1))
+    step = max(8, int(round(cv2.getTextSize("Ag", font, scale, 1)[0][1] * 1.6)))
+    for i, line in enumerate(lines):
+        cv2.putText(out, line, (4, 14 + i * step), font, scale, (200, 40, 40), 1, cv2.LINE_AA)
     return out
 
 
@@ -182,8 +190,7 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
             drawings.append(raw)
             previews.append(p)
             scores.append(chamfer_distance(sketch, d))
-            name = "+".join(s.discrete.values())
-            labels.append(f"{s.rank}. {name[:18]} {s.probability:.2f}")
+            labels.append(f"{s.rank}. {s.probability:.2f}+" + "+".join(s.discrete.values()))
         # the random baseline's picks depend on the sketch only, not on what ran before it
         pick = np.random.default_rng([seed, zlib.crc32(sketch.tobytes())])
         rand = [chamfer_distance(sketch, pool[j]) for j in pick.choice(len(pool), min(k, len(pool)), replace=False)]
