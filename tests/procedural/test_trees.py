@@ -324,3 +324,47 @@ def test_mirrored_polygons_stay_counter_clockwise(rs):
     assert all(_signed_area(w) > 0 for w in m.wood)
     # leaves of one template still share one triangulation (the extrusion batches on it)
     assert len({id(t) for t in m.leaf_triangles}) == len({id(t) for t in plain.out.leaf_triangles})
+
+
+def _limb_centerlines(g):
+    """Centerline (m, 2) of each first-level limb ribbon (a ribbon is its right side out and its
+    left side back, so point i pairs with point -1-i)."""
+    out = []
+    for poly, level in zip(g.wood, g.wood_level):
+        if level == 1:
+            m = len(poly) // 2
+            out.append((poly[:m] + poly[::-1][:m]) / 2)
+    return out
+
+
+def test_version_7_chestnut_limbs_sweep_out_then_up(rs):
+    # the horse chestnut's signature in a drawing: its lower limbs leave the trunk about level
+    # and turn up towards their tips (a bowl under the crown); no other broad-leaved family's do
+    def elevations(family):
+        """Mean elevation (degrees) of the three lowest limbs' first and last segments."""
+        start, tip = [], []
+        for seed in range(6):
+            lines = _limb_centerlines(_grown(FAMILIES[family], rs.space.with_defaults({"family": family}), seed))
+            for c in sorted(lines, key=lambda c: c[0, 1])[:3]:
+                (dx0, dy0), (dx1, dy1) = c[1] - c[0], c[-1] - c[-2]
+                start.append(np.degrees(np.arctan2(dy0, abs(dx0))))
+                tip.append(np.degrees(np.arctan2(dy1, abs(dx1))))
+        return np.mean(start), np.mean(tip)
+
+    start, tip = elevations("chestnut")
+    assert start < 10 and tip - start > 25
+    for other in ("apple", "maple", "oak", "elm", "olive", "magnolia", "beech", "dogwood", "banyan"):
+        start, tip = elevations(other)
+        assert start > 15 or tip - start < 10, other
+
+
+def test_version_7_maple_limbs_come_in_opposite_pairs_on_a_central_trunk(rs):
+    # maples branch oppositely: first-level limbs leave the trunk in left/right pairs at one height
+    p = rs.space.with_defaults({"family": "maple"})
+    g = _grown(FAMILIES["maple"], p, 3)
+    starts = sorted((c[0, 1], c[1, 0] - c[0, 0]) for c in _limb_centerlines(g))
+    pairs = [(a, b) for a, b in zip(starts[::2], starts[1::2])]
+    assert len(pairs) >= 3
+    for (ya, dxa), (yb, dxb) in pairs:
+        assert abs(ya - yb) < 0.03 and dxa * dxb < 0  # same height, opposite sides
+    assert FAMILIES["maple"].excurrent and not FAMILIES["apple"].excurrent

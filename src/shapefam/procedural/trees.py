@@ -91,7 +91,7 @@ class TreesRuleSet(RuleSet):
     """2D trees: 34 families x 20 sliders; see the module docstring."""
 
     name = "trees"
-    version = "4"
+    version = "7"
     dimension = 2
     space = ParameterSpace(_CONTINUOUS, (D("family", FAMILY_NAMES, "tree family (base tree type)"),), _applies())
     parts = ("trunk", "branch", "leaf")

@@ -7,7 +7,7 @@ parameters of :mod:`shapefam.procedural.trees` scale and bend within those rules
 
 Each family needs a signature a line drawing shows (tiers, weeping twigs, trunk mass, frond
 shape...): leaf shape alone is a few pixels in a sketch, so families that differ only there
-cannot be told apart, by the network or by a person drawing (rule set versions 3 and 4).
+cannot be told apart, by the network or by a person drawing (rule set versions 3, 4 and 7).
 """
 from __future__ import annotations
 
@@ -117,8 +117,9 @@ FAMILIES: dict[str, Family] = {
                    curve=10.0, tropism=0.05, split=0.35, leaders=3, leaf="lobed", leaf_size=0.05,
                    gnarl=0.45),
     "maple": replace(_BROAD, envelope="spherical", trunk_length=0.8, trunk_width=0.08, start=0.35,
-                     counts=(7, 4, 3), angles=(40.0, 40.0, 40.0), ratios=(0.7, 0.5, 0.45),
-                     tropism=0.25, split=0.25, leaf="palmate", leaf_size=0.055, leaf_density=1.8),
+                     counts=(8, 4, 3), angles=(40.0, 40.0, 40.0), ratios=(0.7, 0.5, 0.45),
+                     tropism=0.25, split=0.25, excurrent=True, whorled=True, leaf="palmate", leaf_size=0.055,
+                     leaf_density=1.8),
     "japanese_maple": replace(_BROAD, envelope="hemispherical", levels=3, trunk_length=0.5,
                               trunk_width=0.06, start=0.45, counts=(5, 4, 3), angles=(60.0, 45.0, 40.0),
                               ratios=(0.95, 0.35, 0.5), weeping=True, curve=25.0, tropism=0.0,
@@ -174,9 +175,9 @@ FAMILIES: dict[str, Family] = {
     "beech": replace(_BROAD, envelope="spherical", trunk_length=0.85, trunk_width=0.085, start=0.3,
                      counts=(8, 4, 3), angles=(55.0, 40.0, 40.0), ratios=(0.6, 0.5, 0.45), tropism=-0.1,
                      split=0.2, excurrent=True, leaf="ellipse", leaf_size=0.045),
-    "chestnut": replace(_BROAD, envelope="spherical", trunk_length=0.7, trunk_width=0.1, start=0.4,
-                        counts=(6, 5, 3), angles=(50.0, 45.0, 40.0), ratios=(0.75, 0.5, 0.45),
-                        tropism=0.05, split=0.3, leaders=3, leaf="lanceolate", leaf_size=0.075,
+    "chestnut": replace(_BROAD, envelope="hemispherical", trunk_length=0.75, trunk_width=0.1, start=0.2,
+                        counts=(7, 5, 3), angles=(105.0, 45.0, 40.0), ratios=(0.85, 0.5, 0.45),
+                        tropism=0.3, split=0.3, leaders=3, leaf="lanceolate", leaf_size=0.075,
                         leaf_density=1.7),
     "apple": replace(_BROAD, envelope="spherical", trunk_length=0.45, trunk_width=0.07, start=0.5,
                      counts=(5, 4, 3), angles=(55.0, 45.0, 45.0), ratios=(0.9, 0.5, 0.45), curve=20.0,
