@@ -66,10 +66,11 @@ DATA_COMMANDS = {
                 "35.5 min)"],
     ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 100000 --variants "
                      "1 --human-shapes 150 --image-size 160 --workers 2 --frond-outlines 0.5 "
-                     "--crown-outlines 0.3   (rule set version 4, half the palm drawings with each "
+                     "--crown-outlines 0.3   (rule set version 7, half the palm drawings with each "
                      "frond outlined and 30 % of all drawings with the leaves closed into one crown "
-                     "outline (a palm drawn frond by frond is not); 24.3 min on both cores; the "
-                     "classifier it fine-tuned learned from the same command without "
+                     "outline (a palm drawn frond by frond is not); 34.7 min on both cores; the "
+                     "classifier it fine-tuned learned from the same command at rule set version 4, "
+                     "24.3 min on both cores; that one from the same command without "
                      "--crown-outlines, 37.2 min on both cores, the "
                      "first 9 beside another job; that one from the same command with --shapes "
                      "64000 and no --frond-outlines: run "
@@ -81,8 +82,8 @@ DATA_COMMANDS = {
                      "the first version-3 families', before bare tree, chestnut, maple and oak were "
                      "changed: 15.5 min, and 19.2 min of training; that one from version 2's drawings "
                      "of them at 160 px (41.6 min, one worker) and, before, at 128 px (37 min); the "
-                     "regression branch then retrained on this data, started from the classifier "
-                     "fine-tuned on it, as the thesis does)"],
+                     "regression branch was retrained on the version-4 drawings, started from the "
+                     "classifier fine-tuned on them, as the thesis does, and kept for version 7)"],
     ("trees", 128): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 40000 "
                      "--variants 1 --human-shapes 150 --image-size 128   (37 min wall time, "
                      "interrupted once and resumed, beside a training job; the 96 px network "
