@@ -78,7 +78,8 @@ def _label(tile: np.ndarray, text: str) -> np.ndarray:
     widest = max(cv2.getTextSize(line, font, scale, 1)[0][0] for line in lines)
     scale *= min(1.0, (tile.shape[1] - 8) / max(widest, 1))
     step = max(8, int(round(cv2.getTextSize("Ag", font, scale, 1)[0][1] * 1.6)))
-    for i, line in enumerate(lines):
+    for i, line in enumerate(lines):  # a white halo keeps the text legible over a drawing
+        cv2.putText(out, line, (4, 14 + i * step), font, scale, (255, 255, 255), 3, cv2.LINE_AA)
         cv2.putText(out, line, (4, 14 + i * step), font, scale, (200, 40, 40), 1, cv2.LINE_AA)
     return out
 
