@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -617,25 +616,16 @@ def cmd_real_pair(args) -> dict:
 
     scores, reads, groups = {}, {}, None
     track = parse_track(getattr(args, "track", None))
-    from shapefam.sketch2pm.int8 import BACKEND_ENV
-
     with tempfile.TemporaryDirectory() as tmp:
         for name, model in (("a", args.a), ("b", args.b)):
             runs = []
             backend = getattr(args, f"backend_{name}", None) or "auto"
-            before = os.environ.get(BACKEND_ENV)
-            os.environ[BACKEND_ENV] = backend  # the suggesters the gallery makes follow it
-            try:
-                for s in args.seeds:
-                    out = Path(tmp) / f"{name}{s}"
-                    human_gallery(out, per_category=args.per_category, rulesets=[args.ruleset],
-                                  models={args.ruleset: model}, data_root=args.data, build_seed=s)
-                    runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
-            finally:
-                if before is None:
-                    os.environ.pop(BACKEND_ENV, None)
-                else:
-                    os.environ[BACKEND_ENV] = before
+            for s in args.seeds:
+                out = Path(tmp) / f"{name}{s}"
+                human_gallery(out, per_category=args.per_category, rulesets=[args.ruleset],
+                              models={args.ruleset: model}, data_root=args.data, build_seed=s,
+                              backend=backend)
+                runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
             scores[name] = np.mean([[r["best_of_k"] for r in run] for run in runs], 0)
             reads[name] = [[s["discrete"] for s in r["suggestions"]] for r in runs[0]]
             groups = [r["group"] for r in runs[0]]

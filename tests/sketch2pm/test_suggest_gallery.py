@@ -57,6 +57,12 @@ def test_suggestions_page_writes_rows_and_agreement(tmp_path, tree_model):
     html = (tmp_path / "index.html").read_text()
     assert html.count("<img") == 2 and "rows/trees_000.png" in html
     assert "NN retrieval" not in html and "nan" not in html  # no baseline to report
+    # the backend reaches the suggesters: a network without int8 graphs cannot run as int8
+    from shapefam.errors import InputError
+
+    with pytest.raises(InputError, match="backend 'int8'"):
+        suggestions_page(items[:1], tmp_path / "int8", title="t", models={"trees": tree_model},
+                         random_pool=4, backend="int8")
 
 
 def test_random_baseline_does_not_depend_on_sketch_order(tmp_path, tree_model):

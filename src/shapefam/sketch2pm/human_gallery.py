@@ -148,9 +148,10 @@ def _nearest_training(index, sketch_img: np.ndarray, k: int = 3) -> list[np.ndar
 def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os.PathLike, *,
                      title: str, k: int = 3, size: int = 96, retrieval_root=None,
                      random_pool: int = 24, seed: int = 0, models: dict | None = None,
-                     note: str = "", build_seed: int = 0) -> dict:
+                     note: str = "", build_seed: int = 0, backend: str = "auto") -> dict:
     """Suggestions for ``items`` = [(rule set, group name, sketch image), ...]: writes row
-    pictures and ``index.html`` to ``out_dir`` and returns the agreement summary.
+    pictures and ``index.html`` to ``out_dir`` and returns the agreement summary. ``backend``
+    runs the networks (as in :class:`~shapefam.sketch2pm.predict.SketchPredictor`).
 
     ``build_seed`` is the seed each suggestion is built and drawn with (a tree's growth
     depends on it): averaging the agreement over a few tells a network's change from the
@@ -168,7 +169,7 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
     cache: dict[str, tuple] = {}
     for i, (r, group, img) in enumerate(items):
         if r not in cache:
-            sug = Suggester.load(r, (models or {}).get(r))
+            sug = Suggester.load(r, (models or {}).get(r), backend=backend)
             draw = _Drawings(sug.ruleset, size)
             pool_rng = np.random.default_rng([seed, 0xBA5E])
             pool = []
@@ -238,10 +239,10 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
 
 def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: int = 0,
                   data_root=None, retrieval_root=None, rulesets=None, models=None,
-                  build_seed: int = 0) -> dict:
+                  build_seed: int = 0, backend: str = "auto") -> dict:
     """Run the shipped models on TU-Berlin sketches of the categories in :data:`CATEGORIES`
     (``per_category`` random sketches each) and write ``out_dir/index.html``; ``build_seed``
-    as in :func:`suggestions_page`."""
+    and ``backend`` as in :func:`suggestions_page`."""
     from shapefam.datasets import tu_berlin
     from shapefam.sketch2pm.suggest import shipped_models
 
@@ -265,7 +266,7 @@ def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: in
         raise InputError("no sketches to run (no models or no matching categories)")
     return suggestions_page(items, out_dir, title="Human sketches (TU-Berlin) -> shape suggestions",
                             retrieval_root=retrieval_root, seed=seed, models=models,
-                            build_seed=build_seed,
+                            build_seed=build_seed, backend=backend,
                             note="Each row: a TU-Berlin sketch, then the top-3 suggestions as line "
                                  "drawings from the same view (top) and shaded previews (bottom).")
 
