@@ -185,19 +185,17 @@ def export_int8(model: torch.nn.Module, calibration: torch.Tensor, folder: str |
                               output_names=[f"out{i}" for i in range(n_out)],
                               dynamic_shapes=({0: torch.export.Dim("batch", min=1)},),
                               verbose=False)
-            settings = dict(QUANTIZATION)
+            q = QUANTIZATION
             # the first convolution stays in float: quantized, it cost the trees classifier
             # 0.5 points of top-1 on 3000 tuning drawings (95.6 -> 95.1 %); kept in float the
             # int8 graph scored 95.8 % at the same speed
-            settings["nodes_to_exclude"] = _first_conv(float_path) + list(
-                settings.get("nodes_to_exclude", ()))
             quantize_static(str(float_path), str(done / BRANCH_FILES[branch]),
                             _Calibration(bx), quant_format=QuantFormat.QDQ,
-                            per_channel=settings.pop("per_channel"),
-                            activation_type=getattr(QuantType, settings.pop("activation_type")),
-                            weight_type=getattr(QuantType, settings.pop("weight_type")),
-                            calibrate_method=getattr(CalibrationMethod, settings.pop("calibrate_method")),
-                            **settings)
+                            per_channel=q["per_channel"],
+                            activation_type=getattr(QuantType, q["activation_type"]),
+                            weight_type=getattr(QuantType, q["weight_type"]),
+                            calibrate_method=getattr(CalibrationMethod, q["calibrate_method"]),
+                            nodes_to_exclude=_first_conv(float_path))
         manifest = {"format": FORMAT, "weights_sha256": weights_fingerprint(model),
                     "branches": branches, "image_size": s,
                     "discrete_sizes": list(model.spec.discrete_sizes),
