@@ -1,8 +1,10 @@
-"""What limits the sketch -> parameters accuracy? Eight measurements.
+"""What limits the sketch -> parameters accuracy? Twelve measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
     python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
+    python benchmarks/sketch2pm_diagnostics.py floor --ruleset jewelry   # what one drawing hides
+    python benchmarks/sketch2pm_diagnostics.py regression-views --ruleset R --data W/R/test_a
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
     python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
@@ -21,6 +23,14 @@
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
   much per length parameter (in units of the parameter's range).
+* ``floor``: each sampled shape drawn again with one continuous parameter at a time moved over
+  its range (``shapefam.sketch2pm.identifiability``); the interval of values around its own
+  whose drawings match the shape's (identical pixels, or at most t pixels of differing ink)
+  cannot be told apart, so the error of that interval's midpoint bounds any reader given the
+  drawing and all the other parameters. Beside it, the shipped network's error per parameter (from
+  benchmarks/results/sketch2pm.json, test set (a)).
+* ``regression-views``: the shipped regression branch (or ``--model``) on a test set, its
+  continuous outputs averaged over the drawing turned by +-3 degrees and zoomed by +-5 %.
 * ``lookalikes``: how much ink tells a drawing from the drawing of the same shape with one
   discrete parameter changed (jewelry: the decoration); a bound on the top-1 of any reader, and
   the shipped network's top-1 on those drawings, per band and per parameter range. Per-shape
@@ -239,19 +249,79 @@ def cmd_scale_floor(args) -> dict:
     return {"shapes": args.shapes, "rows": rows, "mean": float(np.mean(allv))}
 
 
+REGRESSION_VIEWS = {"as drawn": [(0.0, 1.0)],
+                    "turned +-3 deg": [(0.0, 1.0), (3.0, 1.0), (-3.0, 1.0)],
+                    "zoomed +-5 %": [(0.0, 1.0), (0.0, 1.05), (0.0, 0.95)],
+                    "both": [(0.0, 1.0), (3.0, 1.0), (-3.0, 1.0), (0.0, 1.05), (0.0, 0.95)]}
+
+
+def cmd_regression_views(args) -> dict:
+    """The regression branch's outputs averaged over turned and zoomed copies of each sketch
+    (the warps of ``shapefam.sketch2pm.views``): the regression error of each set of views."""
+    import torch
+
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.train import images_to_input
+    from shapefam.sketch2pm.views import warp_batch
+
+    model = args.model or str(ROOT / "src" / "shapefam" / "data" / "models" / args.ruleset / "model.pt")
+    pred = SketchPredictor.load(model, backend="torch")
+    ds = SketchDataset(args.data, verify=False)
+    rows = np.arange(min(args.limit or len(ds), len(ds)))
+    warps = sorted({w for v in REGRESSION_VIEWS.values() for w in v})
+    outs = {k: [] for k in REGRESSION_VIEWS}
+    ys, ms = [], []
+    with torch.inference_mode():
+        for i in range(0, len(rows), 200):
+            b = ds.batch(rows[i:i + 200])
+            x = images_to_input(b["images"], pred.spec.image_size)
+            read = {(d, z): pred.model(x if (d, z) == (0.0, 1.0) else warp_batch(x, d, z),
+                                       branches=("regression",)).continuous for d, z in warps}
+            for k, views in REGRESSION_VIEWS.items():
+                outs[k].append(torch.stack([read[w] for w in views]).mean(0).numpy())
+            ys.append(b["continuous"])
+            ms.append(b["mask"])
+    y, m = np.concatenate(ys), np.concatenate(ms).astype(bool)
+    errors = {k: float(np.abs(np.concatenate(o) - y)[m].mean()) for k, o in outs.items()}
+    print({k: round(100 * v, 2) for k, v in errors.items()})
+    return {"model": model, "data": str(args.data), "sketches": int(len(rows)), "errors": errors}
+
+
+def cmd_floor(args) -> dict:
+    from shapefam.sketch2pm.identifiability import regression_floor
+
+    t0 = time.time()
+
+    def progress(done, total):
+        if done % 10 == 0 or done == total:
+            print(f"{done}/{total} shapes, {time.time() - t0:.0f} s", flush=True)
+
+    res = regression_floor(args.ruleset, shapes=args.shapes, size=args.size, grid=args.grid,
+                           tolerances=args.tolerances, refine=args.refine, seed=args.seed, workers=args.workers,
+                           progress=progress)
+    from shapefam.procedural import get_ruleset
+
+    out = res.to_dict()
+    out["minutes"] = round((time.time() - t0) / 60, 1)
+    out["ruleset_version"] = get_ruleset(args.ruleset).version
+    acc = RESULTS / "sketch2pm.json"
+    per = json.loads(acc.read_text()).get("accuracy", {}).get(args.ruleset, {}).get("_per_parameter", {}) \
+        if acc.is_file() else {}
+    out["shipped_error"] = {k: v["error"] for k, v in per.get("test_a", {}).items()}
+    print({"pooled": {t: round(100 * v, 2) for t, v in res.pooled.items()}})
+    return out
+
+
 LOOKALIKE_INK = (5, 20, 50)   # differing ink pixels under which two drawings count alike
 LOOKALIKE_TOLERANCE = 1.5     # pixels: ink this near the other drawing's ink is shared
 
 
 def _differing_ink(a: np.ndarray, b: np.ndarray) -> int:
-    """Ink pixels of either drawing farther than LOOKALIKE_TOLERANCE from the other's ink (a
-    mean chamfer distance would let the shared outline drown a small decoration)."""
-    from shapefam.sketch2pm.agreement import _edt_to_ink
+    """Ink pixels of either drawing farther than LOOKALIKE_TOLERANCE from the other's ink."""
+    from shapefam.sketch2pm.identifiability import differing_ink
 
-    if b is None:
-        return int((a < 128).sum())
-    return int(((a < 128) & (_edt_to_ink(b) > LOOKALIKE_TOLERANCE)).sum()
-               + ((b < 128) & (_edt_to_ink(a) > LOOKALIKE_TOLERANCE)).sum())
+    return differing_ink(a, b, LOOKALIKE_TOLERANCE)
 
 
 def cmd_lookalikes(args) -> dict:
@@ -700,6 +770,35 @@ def markdown(res: dict) -> str:
                   f"{_pct(s['mean'])}.", "", "| length parameter | floor |", "|---|---|"]
         lines += [f"| {k} | {_pct(v)} |" for k, v in s["rows"].items()]
         lines.append("")
+    for r, d in res.get("regression_views", {}).items():
+        lines += [f"## The regression branch over turned and zoomed copies, {r} (`regression-views`)", "",
+                  f"Model: {d['model']}; the first {d['sketches']} sketches of `{d['data']}`; the "
+                  "continuous outputs of each set of views averaged.", "",
+                  "| views | regression error |", "|---|---|"]
+        lines += [f"| {k} | {v:.2%} |" for k, v in d["errors"].items()]
+        lines.append("")
+    for r, d in res.get("floor", {}).items():
+        ts = d["tolerances"]
+        head = " | ".join("identical" if t == "0" or t == 0 else f"within {t} px" for t in ts)
+        lines += [f"## What one drawing hides, {r} (`floor`)", "",
+                  f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
+                  f"sketches are ({d['size']} px, first view) and again with one continuous "
+                  f"parameter moved away from its value (a {d['grid']}-value grid walked outward, "
+                  f"{d['refine']} bisections at each end). Floor: mean |x - midpoint(S)| in units "
+                  "of the range, S the interval of values around x whose drawings match the "
+                  "shape's own (identical, or within t pixels of differing ink); identical "
+                  "drawings bound the error of any reader that sees the drawing and all the "
+                  f"other parameters ({d['minutes']} min"
+                  + (f"; rule set version {d['ruleset_version']}" if "ruleset_version" in d else "")
+                  + ")." + (f" Note: {d['note']}." if "note" in d else ""), "",
+                  f"| parameter | shapes | {head} | shipped network, test (a) |",
+                  "|---|---|" + "---|" * len(ts) + "---|"]
+        for name, n in d["applies"].items():
+            if n:
+                lines.append(f"| {name} | {n} | " + " | ".join(_pct(d["floor"][str(t)][name]) for t in ts)
+                             + f" | {_pct(d['shipped_error'][name]) if name in d['shipped_error'] else '-'} |")
+        lines += ["| all (pooled, as the regression error) | - | "
+                  + " | ".join(_pct(d["pooled"][str(t)]) for t in ts) + " | - |", ""]
     for r, d in res.get("lookalikes", {}).items():
         lines += [f"## Can a drawing show the {d['swap']}? {r} (`lookalikes`)", "",
                   f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
@@ -905,14 +1004,37 @@ def main(argv=None) -> None:
     p.add_argument("--limit", type=int, default=None, help="read only the first N sketches of each")
     p.add_argument("--name", help="entry name (default: the rule set)")
     p.set_defaults(func=cmd_backends, key="backends")
+    p = sub.add_parser("regression-views", help="the regression branch averaged over warped copies")
+    p.add_argument("--ruleset", required=True)
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--data", required=True, help="a dataset folder, e.g. WORK/R/test_a")
+    p.add_argument("--limit", type=int, default=None, help="read only the first N sketches")
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_regression_views, key="regression_views")
+    p = sub.add_parser("floor", help="what one drawing hides: the regression-error floor by slices")
+    p.add_argument("--ruleset", required=True)
+    p.add_argument("--shapes", type=int, default=40)
+    p.add_argument("--size", type=int, default=None,
+                   help="drawing size (default: the shipped network's input size)")
+    p.add_argument("--grid", type=int, default=11, help="values per parameter slice")
+    p.add_argument("--refine", type=int, default=3, help="bisections at each end of a slice's match")
+    p.add_argument("--tolerances", type=int, nargs="+", default=[0, 20],
+                   help="differing-ink pixels under which two drawings count alike (0: identical)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_floor, key="floor")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_scale_floor, key="scale_floor")
     args = ap.parse_args(argv)
+    if args.cmd == "floor" and args.size is None:
+        from shapefam.sketch2pm.suggest import Suggester
+        args.size = Suggester.load(args.ruleset).predictor.spec.image_size
     result = args.func(args)
     results = _load()  # read after the (long) measurement: another run may have saved meanwhile
-    if args.key in ("lookalikes", "confusions", "mirror", "real_pair", "second_look",
+    if args.key in ("floor", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
                     "backends"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:

@@ -197,3 +197,35 @@ def test_second_look_rows_agree_with_the_predictor_at_never_and_always(bench, to
         assert np.isclose(row["top1"], (guess == b["discrete"]).all(1).mean())
     text = bench.markdown({"second_look": {"toy": res}})
     assert "A second look at unsure sketches, toy" in text and "| toy |" in text
+
+
+def test_floor_section_lists_each_parameter_beside_the_shipped_error(bench, tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "RESULTS", tmp_path)
+    (tmp_path / "sketch2pm.json").write_text(json.dumps(
+        {"accuracy": {"trees": {"_per_parameter": {"test_a": {"height": {"error": 0.221}}}}}}))
+    args = argparse.Namespace(ruleset="trees", shapes=1, size=64, grid=2, refine=1, tolerances=[0, 50],
+                              seed=0, workers=1)
+    res = bench.cmd_floor(args)
+    assert res["shipped_error"] == {"height": 0.221} and res["shapes"] == 1
+    text = bench.markdown({"floor": {"trees": res}})
+    assert "## What one drawing hides, trees (`floor`)" in text
+    assert "| parameter | shapes | identical | within 50 px | shipped network, test (a) |" in text
+    assert "| height | 1 |" in text and "22.1% |" in text
+    assert "| all (pooled, as the regression error) |" in text
+
+
+def test_regression_views_as_drawn_is_the_plain_regression_error(bench, toy_data, tmp_path):
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.losses import regression_error
+    from shapefam.sketch2pm.predict import SketchPredictor
+
+    model, _ = _toy_network_and_work(toy_data, tmp_path)
+    res = bench.cmd_regression_views(argparse.Namespace(ruleset="toy", model=str(model),
+                                                        data=str(toy_data), limit=20))
+    assert res["sketches"] == 20 and set(res["errors"]) == set(bench.REGRESSION_VIEWS)
+    b = SketchDataset(toy_data).batch(np.arange(20))
+    plain = SketchPredictor.load(model, backend="torch", preprocess=False).predict_batch(list(b["images"]))
+    want = regression_error(np.stack([p.continuous for p in plain]), b["continuous"], b["mask"])
+    assert res["errors"]["as drawn"] == pytest.approx(want, abs=1e-5)
+    assert all(0.0 <= v <= 1.0 for v in res["errors"].values())
+    assert "| turned +-3 deg |" in bench.markdown({"regression_views": {"toy": res}})
