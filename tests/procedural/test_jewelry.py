@@ -173,3 +173,28 @@ def test_depth_parameters_are_marked_invisible_in_the_front_view():
     assert hidden == {"thickness", "bevel"}
     assert [not v for v in space.visible()] == [p.name in hidden for p in space.continuous]
     assert {p.name for p in ParameterSpace.from_dict(space.to_dict()).continuous if not p.visible} == hidden
+
+
+def test_corner_radius_rounds_the_outline_even_where_the_bevel_needs_more():
+    """Version 3: corner_radius adds to the least radius the bevel needs. In version 2 the
+    larger of the two won, and on a thick, fully bevelled star corner_radius changed nothing."""
+    from shapefam.procedural import get_ruleset
+
+    rs = get_ruleset("jewelry")
+    p = dict(rs.sample(3, {"outline": "star", "decoration": "beads"}), thickness=0.16, bevel=1.0)
+    low, high = (body_polygon(dict(p, corner_radius=c)) for c in (0.012, 0.05))
+    # rounder points: less area at the tips, and the outline moved by about the added radius
+    assert high.area < low.area
+    assert 0.01 < low.hausdorff_distance(high) < 0.05
+
+
+@pytest.mark.parametrize("outline", ["round", "heart", "drop", "star"])
+def test_the_roundest_corners_still_build_a_watertight_pendant(rs, outline):
+    combo = {"outline": outline, "decoration": "beads"}
+    p = dict(rs.sample(5, combo), thickness=0.16, bevel=1.0, corner_radius=0.05,
+             star_depth=0.4, star_points=8.0, heart_cleft=1.0, drop_tip=1.0)
+    m = rs.build(p, seed=0).mesh
+    assert m.is_watertight and m.is_winding_consistent
+    # one outline, still about as wide as high (a deep 8-point star keeps its inner disc)
+    poly = body_polygon(p)
+    assert poly.is_valid and poly.geom_type == "Polygon" and poly.area > 0.1

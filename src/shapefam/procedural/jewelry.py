@@ -37,6 +37,8 @@ from shapefam.procedural import jewelry_geometry as geo
 
 __all__ = ["JewelryRuleSet", "OUTLINES", "DECORATIONS", "EXCLUDED_COMBINATIONS", "valid_combinations"]
 
+_CORNER_LOW = 0.012   # corner_radius at its least: the rounding every outline gets
+
 OUTLINES = ("round", "heart", "drop", "star")
 DECORATIONS = ("beads", "spikes", "loops", "rope")
 EXCLUDED_COMBINATIONS = (("heart", "spikes"), ("star", "spikes"), ("star", "loops"))
@@ -48,7 +50,8 @@ _CONTINUOUS = (
     C("thickness", 0.06, 0.16, "", 0.1, "body thickness (body height is 1)", visible=False),
     C("bevel", 0.25, 1.0, "fraction", 0.7, "edge rounding radius as a fraction of half the thickness",
       visible=False),
-    C("corner_radius", 0.012, 0.05, "", 0.025, "rounding of the outline's corners"),
+    C("corner_radius", _CORNER_LOW, 0.05, "", 0.025,
+      "rounding of the outline's corners (the part beyond the least radius the bevel needs)"),
     C("squareness", 0.0, 0.7, "", 0.0, "round outline: circle/ellipse (0) to cushion (0.7)"),
     C("heart_cleft", 0.0, 1.0, "", 0.5, "heart outline: depth of the notch between the lobes"),
     C("drop_tip", 0.0, 1.0, "", 0.5, "drop outline: sharpness and length of the point"),
@@ -124,8 +127,11 @@ def _bevel(params) -> float:
 
 def _corner(params) -> float:
     # Corners are rounded by at least the bevel radius (over 0.7) so the bevel's inward offset
-    # never folds over at a convex corner.
-    return max(params["corner_radius"], _bevel(params) / 0.7)
+    # never folds over at a convex corner; corner_radius adds its rounding beyond that least
+    # radius. (Version 2 took the larger of the two, so on three pendants in four the bevel
+    # decided and corner_radius changed nothing.)
+    low = _CORNER_LOW
+    return max(low, _bevel(params) / 0.7) + params["corner_radius"] - low
 
 
 def _path_from_top(poly: Polygon, n: int, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -280,7 +286,7 @@ class JewelryRuleSet(RuleSet):
     """
 
     name = "jewelry"
-    version = "2"
+    version = "3"
     dimension = 3
     space = _make_space()
     parts = ("body", "stone", "bail", "decoration")
