@@ -58,12 +58,14 @@ DATA_COMMANDS = {
                           "regression branch from their first 20000 shapes, made as --shapes "
                           "5000, 7.3 min, then resumed with --shapes 20000, 23.5 min)"],
     "jewelry": ["python -m shapefam.sketch2pm.evaluate jewelry WORK/jewelry --shapes 16000 --variants 1 "
-                "--human-shapes 150 --front-view-only --image-size 224   (31.4 min, one worker, "
-                "beside other work; the classifiers it was fine-tuned from learned from the same "
-                "seeds drawn at 192 px (--image-size 192 --workers 2, 13.9 min on both cores) and "
-                "160 px (--image-size 160, one worker, 30.9 min beside another job); the kept "
-                "regression branch from the first 12000 shapes drawn at 128 px: --image-size 128, "
-                "35.5 min)"],
+                "--human-shapes 150 --front-view-only --image-size 224 --workers 2   (rule set "
+                "version 3, 31.0 min on both cores beside other jobs; both branches retrained on "
+                "it: the regression branch first, started from the version-2 network's "
+                "classifier as the thesis does, then that classifier fine-tuned. The version-2 "
+                "network learned from the same seeds and command at version 2 (one worker, "
+                "31.4 min), its classifiers before from them drawn at 192 px (--image-size 192 "
+                "--workers 2, 13.9 min on both cores) and 160 px (--image-size 160, one worker, "
+                "30.9 min beside another job))"],
     ("trees", 160): ["python -m shapefam.sketch2pm.evaluate trees WORK/trees --shapes 100000 --variants "
                      "1 --human-shapes 150 --image-size 160 --workers 2 --frond-outlines 0.5 "
                      "--crown-outlines 0.3   (rule set version 7, half the palm drawings with each "
