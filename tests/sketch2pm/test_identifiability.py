@@ -35,7 +35,8 @@ def test_the_interval_of_alike_values_is_found_to_a_fraction_of_a_grid_step():
     # the grid walk stops at the first mismatch each way: 0.3, 0.2 down; 0.5, 0.6, 0.7 up
     assert asked[:2] == [pytest.approx(0.3), pytest.approx(0.2)] and len(asked) == 2 + 4 + 3 + 4
     # nothing alike: the value alone; everything alike: the whole range
-    assert alike_interval(0.4, lambda u: False, grid=11, refine=3) == pytest.approx((0.4, 0.4), abs=0.1 / 8)
+    alone = alike_interval(0.4, lambda u: False, grid=11, refine=3)
+    assert alone == pytest.approx((0.4, 0.4), abs=0.1 / 8)
     assert alike_interval(0.4, lambda u: True, grid=11) == (0.0, 1.0)
     assert alike_interval(0.0, lambda u: True, grid=5) == (0.0, 1.0)
 
@@ -87,6 +88,7 @@ def test_regression_floor_on_real_drawings_pools_the_parameters_it_applies_to():
         assert res.pooled[t] == pytest.approx(np.mean(list(res.floor[t].values())))
     d = res.to_dict()
     assert d["pooled"]["0"] == res.pooled[0] and d["grid"] == 2
+    assert len(res.per_shape) == 1 and set(res.per_shape[0]) == names
 
 
 @pytest.mark.parametrize("kw, field", [({"shapes": 0}, "shapes"), ({"grid": 1}, "grid"),

@@ -64,7 +64,8 @@ class FloorResult:
     ``floor[t][name]``: mean ``|x - midpoint(S)|`` of parameter ``name`` over the shapes it applies
     to, with drawings alike within ``t`` differing ink pixels; ``applies[name]``: on how many of
     the sampled shapes; ``pooled[t]``: the floor of the regression error (every applicable entry
-    weighted alike, as the regression error is).
+    weighted alike, as the regression error is); ``per_shape``: each shape's errors by parameter
+    and tolerance (to find which shapes hide a parameter; not in :meth:`to_dict`).
     """
 
     ruleset: str
@@ -81,7 +82,8 @@ class FloorResult:
 
     def to_dict(self) -> dict:
         return {"ruleset": self.ruleset, "size": self.size, "grid": self.grid, "shapes": self.shapes,
-                "seed": self.seed, "refine": self.refine, "tolerances": list(self.tolerances), "applies": self.applies,
+                "seed": self.seed, "refine": self.refine, "tolerances": list(self.tolerances),
+                "applies": self.applies,
                 "floor": {str(t): v for t, v in self.floor.items()},
                 "pooled": {str(t): v for t, v in self.pooled.items()}}
 
@@ -226,4 +228,4 @@ def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: i
     pooled = {t: float(sum(applies[n] * v for n, v in floor[t].items()) / max(1, sum(applies.values())))
               for t in tolerances}
     return FloorResult(ruleset, size, grid, len(rows), tolerances, applies, floor, pooled, seed,
-                       refine, [{n: {str(t): e for t, e in v.items()} for n, v in r.items()} for r in rows])
+                       refine, rows)
