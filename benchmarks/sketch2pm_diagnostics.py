@@ -64,6 +64,8 @@ from pathlib import Path
 
 import numpy as np
 
+from shapefam.sketch2pm.identifiability import INK_TOLERANCE, differing_ink
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 # containers parameters measured in scene units: all scale together with the shape
@@ -314,14 +316,8 @@ def cmd_floor(args) -> dict:
 
 
 LOOKALIKE_INK = (5, 20, 50)   # differing ink pixels under which two drawings count alike
-LOOKALIKE_TOLERANCE = 1.5     # pixels: ink this near the other drawing's ink is shared
-
-
-def _differing_ink(a: np.ndarray, b: np.ndarray) -> int:
-    """Ink pixels of either drawing farther than LOOKALIKE_TOLERANCE from the other's ink."""
-    from shapefam.sketch2pm.identifiability import differing_ink
-
-    return differing_ink(a, b, LOOKALIKE_TOLERANCE)
+LOOKALIKE_TOLERANCE = INK_TOLERANCE   # pixels: ink this near the other drawing's ink is shared
+_differing_ink = differing_ink        # at that tolerance
 
 
 def cmd_lookalikes(args) -> dict:
