@@ -4,7 +4,7 @@ import pytest
 from shapefam.errors import InputError
 from shapefam.procedural import get_ruleset
 from shapefam.sketch2pm.identifiability import (alike_interval, differing_ink, regression_floor,
-                                                shape_slices)
+                                                shape_scale_slice, shape_slices)
 
 
 class OneParameterDrawer:
@@ -125,3 +125,102 @@ def test_a_count_the_drawing_shows_has_no_floor():
     drawer.draw = draw
     rows = [shape_slices(drawer, rs.sample(np.random.default_rng(k)), grid=5) for k in range(5)]
     assert all(r["deco_count"][0] == 0.0 for r in rows)
+
+
+class RatioDrawer:
+    """Draws containers by the ratio height / belly_radius only (so every scale draws alike),
+    or, with ``absolute=True``, by the height itself (so the drawing shows the scale)."""
+
+    def __init__(self, absolute: bool = False):
+        self.ruleset = get_ruleset("containers")
+        self.absolute = absolute
+
+    def draw(self, params, views=None, seed=0):
+        x = params["height"] if self.absolute else params["height"] / params["belly_radius"]
+        img = np.full((32, 32), 255, np.uint8)
+        img[16, : 2 + int(x * 40) % 30] = 0
+        return [img]
+
+
+def _lengths_of(rs, p):
+    mask = rs.space.mask(p)
+    return [c for c, m in zip(rs.space.continuous, mask) if m and c.name in rs.lengths]
+
+
+def test_a_drawing_blind_to_scale_hides_every_scale_the_ranges_allow():
+    drawer = RatioDrawer()
+    rs = drawer.ruleset
+    for k in range(4):
+        p = rs.sample(np.random.default_rng(k))
+        row = shape_scale_slice(drawer, p, grid=6, tolerances=(0,))
+        lengths = _lengths_of(rs, p)
+        lo = max(c.low / p[c.name] for c in lengths if p[c.name] > 0)
+        hi = min(c.high / p[c.name] for c in lengths if p[c.name] > 0)
+        assert row["_interval"][0] == pytest.approx((lo, hi))
+        k_ = len(lengths)
+        s_m = ((lo ** k_ + hi ** k_) / 2) ** (1 / k_)
+        for c in lengths:
+            assert row[c.name][0] == pytest.approx(abs(p[c.name] - s_m * p[c.name]) / (c.high - c.low))
+        others = {c.name for c, m in zip(rs.space.continuous, rs.space.mask(p)) if m} - set(rs.lengths)
+        assert others and all(row[n][0] == 0.0 for n in others)
+
+
+def test_a_drawing_that_shows_the_scale_pins_it():
+    drawer = RatioDrawer(absolute=True)
+    rs = drawer.ruleset
+    p = rs.sample(np.random.default_rng(1))
+    row = shape_scale_slice(drawer, p, grid=11, tolerances=(0,), refine=6)
+    s_lo, s_hi = row["_interval"][0]
+    assert s_lo <= 1.0 <= s_hi and s_hi / s_lo < 1.1
+    assert all(v[0] < 0.02 for n, v in row.items() if n != "_interval")
+
+
+def test_the_scale_guess_is_the_median_of_its_posterior():
+    from shapefam.sketch2pm.identifiability import _posterior_median_scale
+
+    assert _posterior_median_scale(0.8, 1.2, 1) == pytest.approx(1.0)
+    s = np.linspace(0.7, 1.3, 200001)
+    w = s ** 2                                   # k = 3 lengths: density s^(k-1)
+    cdf = np.cumsum(w) / w.sum()
+    assert _posterior_median_scale(0.7, 1.3, 3) == pytest.approx(s[np.searchsorted(cdf, 0.5)], abs=1e-4)
+
+
+def test_the_trees_lengths_scale_the_whole_tree():
+    """Multiplying RuleSet.lengths by s builds the tree scaled by s (up to the trunk's fixed
+    0.02 below the ground line), so a sketch fitted to its square hides s."""
+    rs = get_ruleset("trees")
+    rng = np.random.default_rng(5)
+    p = rs.sample(rng)
+    s = 1.04
+    q = dict(p, **{n: p[n] * s for n in rs.lengths})
+    a, b = rs.build(p, seed=3), rs.build(q, seed=3)
+    va, vb = np.asarray(a.vertices), np.asarray(b.vertices)
+    assert va.shape == vb.shape
+    assert np.abs(vb - s * va).max() < 0.002 * np.abs(va).max()
+
+
+def test_every_declared_length_is_a_continuous_parameter():
+    from shapefam.procedural import available_rulesets
+
+    for name in available_rulesets():
+        rs = get_ruleset(name)
+        names = {c.name: c for c in rs.space.continuous}
+        assert all(n in names and not names[n].integer for n in rs.lengths), name
+    assert get_ruleset("jewelry").lengths == ()         # the body is 1 high: no scale to hide
+
+
+def test_the_scale_floor_needs_a_rule_set_with_lengths():
+    with pytest.raises(InputError) as e:
+        regression_floor("jewelry", slices="scale")
+    assert e.value.field == "slices"
+    with pytest.raises(InputError) as e:
+        regression_floor("trees", slices="diagonal")
+    assert e.value.field == "slices"
+
+
+def test_the_scale_floor_on_real_tree_drawings():
+    res = regression_floor("trees", shapes=2, size=64, grid=3, tolerances=(0,), refine=1, slices="scale")
+    assert res.slices == "scale" and res.to_dict()["slices"] == "scale"
+    assert set(res.floor[0]) >= {"height", "trunk_width"}
+    assert all(0.0 <= v <= 0.5 for v in res.floor[0].values())
+    assert res.floor[0]["branch_angle"] == 0.0          # only the lengths move

@@ -155,6 +155,11 @@ class RuleSet(abc.ABC):
         one side). A tuple: the rule set's shapes are as likely as their mirror images, and these
         continuous parameters (ranges symmetric about 0) change sign under the mirror; training
         may then augment with mirrored drawings.
+    lengths : tuple of str
+        Continuous parameters measured in the shape's own length unit: multiplying all of them
+        by s builds (nearly) the same shape scaled by s, which a sketch fitted to its square
+        cannot show (:func:`shapefam.sketch2pm.identifiability.shape_scale_slice`). Empty when
+        the rule set fixes its scale (jewelry: the body is 1 high).
     """
 
     name: str = ""
@@ -164,6 +169,7 @@ class RuleSet(abc.ABC):
     parts: tuple[str, ...] = ()
     watertight: bool = False
     mirror_sided: tuple[str, ...] | None = None
+    lengths: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def generate(self, params: Params, rng: np.random.Generator) -> list[Component]:

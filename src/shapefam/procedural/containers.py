@@ -432,6 +432,8 @@ class ContainersRuleSet(RuleSet):
 
     name = "containers"
     version = "2"
+    lengths = ("height", "base_radius", "belly_radius", "mouth_radius", "rim_thickness", "rim_flare",
+               "handle_size", "wall_thickness", "rod_radius", "strut_radius", "foot_height")
     dimension = 3
     space = SPACE
     parts = PARTS

@@ -92,6 +92,8 @@ class TreesRuleSet(RuleSet):
 
     name = "trees"
     version = "7"
+    # the branches grow in proportion to the trunk, so these three scale the whole tree
+    lengths = ("height", "trunk_width", "leaves_size")
     dimension = 2
     space = ParameterSpace(_CONTINUOUS, (D("family", FAMILY_NAMES, "tree family (base tree type)"),), _applies())
     parts = ("trunk", "branch", "leaf")

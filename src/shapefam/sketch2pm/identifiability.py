@@ -78,11 +78,13 @@ class FloorResult:
     pooled: dict[int, float]
     seed: int = 0
     refine: int = 3
+    slices: str = "parameters"
     per_shape: list[dict] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict:
         return {"ruleset": self.ruleset, "size": self.size, "grid": self.grid, "shapes": self.shapes,
-                "seed": self.seed, "refine": self.refine, "tolerances": list(self.tolerances),
+                "seed": self.seed, "refine": self.refine, "slices": self.slices,
+                "tolerances": list(self.tolerances),
                 "applies": self.applies,
                 "floor": {str(t): v for t, v in self.floor.items()},
                 "pooled": {str(t): v for t, v in self.pooled.items()}}
@@ -177,7 +179,7 @@ def _worker(job):
 
 def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: int = 11,
                      tolerances=(0, 20), refine: int = 3, seed: int = 0, workers: int = 1,
-                     progress=None) -> FloorResult:
+                     slices: str = "parameters", progress=None) -> FloorResult:
     """Measure the regression-error floor of a rule set's drawings (module docstring).
 
     Parameters
@@ -196,6 +198,10 @@ def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: i
         Differing-ink thresholds; 0 (identical drawings) is the bound.
     workers : int
         Processes drawing in parallel.
+    slices : {"parameters", "scale"}
+        ``"parameters"``: one continuous parameter at a time (module docstring); ``"scale"``:
+        all of the rule set's ``lengths`` together (:func:`shape_scale_slice`); shapes without an
+        applicable length are left out.
     progress : callable, optional
         ``progress(done, total)`` after each shape.
     """
@@ -204,20 +210,26 @@ def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: i
     if shapes < 1 or grid < 2 or size < 16:
         raise InputError(f"need shapes >= 1, grid >= 2 and size >= 16; got {shapes}, {grid}, {size}",
                          field="shapes" if shapes < 1 else "grid" if grid < 2 else "size")
+    if slices not in ("parameters", "scale"):
+        raise InputError(f"slices must be 'parameters' or 'scale', not {slices!r}", field="slices")
     tolerances = tuple(sorted({int(t) for t in tolerances}))
     rs = get_ruleset(ruleset)
+    if slices == "scale" and not getattr(rs, "lengths", ()):
+        raise InputError(f"rule set {ruleset!r} declares no length parameters (RuleSet.lengths), "
+                         "so its drawings hide no scale", field="slices")
+    worker = _worker if slices == "parameters" else _scale_worker
     rng = np.random.default_rng(seed)
     jobs = [(ruleset, size, grid, tolerances, rs.sample(rng), i, refine) for i in range(shapes)]
     rows = []
     if workers > 1:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
-            for r in ex.map(_worker, jobs):
+            for r in ex.map(worker, jobs):
                 rows.append(r)
                 if progress:
                     progress(len(rows), shapes)
     else:
         for job in jobs:
-            rows.append(_worker(job))
+            rows.append(worker(job))
             if progress:
                 progress(len(rows), shapes)
     rows = [r for r in rows if r is not None]
@@ -228,4 +240,94 @@ def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: i
     pooled = {t: float(sum(applies[n] * v for n, v in floor[t].items()) / max(1, sum(applies.values())))
               for t in tolerances}
     return FloorResult(ruleset, size, grid, len(rows), tolerances, applies, floor, pooled, seed,
-                       refine, rows)
+                       refine, slices, rows)
+
+
+# --- the scale slice: many parameters moving together ---------------------------------------------
+#
+# One-parameter slices miss drawings that stay alike while several parameters change together.
+# The plainest such change: a rule set whose parameters include lengths in the shape's own unit
+# (``RuleSet.lengths``) draws a shape scaled by s when all of them are multiplied by s, and a
+# sketch is fitted to the square, so it hides s (up to whatever the rule set builds at fixed
+# sizes). The scale slice walks s along that ray, as the slices walk one parameter: the ratios
+# of the lengths and every other parameter are kept, and the values of s whose drawings match
+# the shape's make up an interval [s_lo, s_hi] inside the range every length allows. Given the
+# drawing and all the ratios, the uniform prior on the k lengths puts a density proportional
+# to s^(k-1) on that interval (the Jacobian of p = s q), whose median s_m is the least-error
+# guess of every length at once, so
+#
+#     floor(c) = E | x_c - s_m x_c | / range_c      for each length c
+#
+# bounds any reader of the drawing that knows every ratio, at tolerance 0; other parameters do
+# not move (0). Pooled over all applicable entries, it bounds the regression error.
+
+
+def _posterior_median_scale(s_lo: float, s_hi: float, k: int) -> float:
+    """The median of the density proportional to s^(k-1) on [s_lo, s_hi]."""
+    return float(((s_lo ** k + s_hi ** k) / 2.0) ** (1.0 / k))
+
+
+def shape_scale_slice(drawer, params: dict, grid: int, tolerances=(0,), seed: int = 0,
+                      refine: int = 3) -> dict | None:
+    """One shape's scale slice (comment above): for every applicable length parameter and
+    each tolerance, ``|x - s_m x| / range`` (0 for the other applicable parameters), plus
+    ``"_interval"``: ``{t: (s_lo, s_hi)}``. None when the drawing is empty or the rule set
+    declares no lengths."""
+    rs = drawer.ruleset
+    space = rs.space
+    mask = space.mask(params)
+    applicable = [c for j, c in enumerate(space.continuous) if mask[j]]
+    lengths = [c for c in applicable if c.name in getattr(rs, "lengths", ())]
+    if not lengths:
+        return None
+    own = drawer.draw(params, views=[0], seed=seed)[0]
+    if own is None:
+        return None
+    v = np.array([params[c.name] for c in lengths], np.float64)
+    lo = np.array([c.low for c in lengths])
+    hi = np.array([c.high for c in lengths])
+    # the scales every length allows, walked in log s over [0, 1] (a length at 0 stays 0)
+    pos = v > 0
+    with np.errstate(divide="ignore"):
+        a, b = float(np.max(np.log(lo[pos] / v[pos]))), float(np.min(np.log(hi[pos] / v[pos])))
+    drawn: dict[float, np.ndarray | None] = {}
+
+    def scale_at(u: float) -> float:
+        return float(np.exp(a + u * (b - a)))
+
+    def draw_at(u: float):
+        if u not in drawn:
+            s = scale_at(u)
+            q = dict(params, **{c.name: float(np.clip(s * x, c.low, c.high)) for c, x in zip(lengths, v)})
+            try:
+                drawn[u] = drawer.draw(q, views=[0], seed=seed)[0]
+            except InputError:
+                drawn[u] = None
+        return drawn[u]
+
+    x0 = 0.0 if b - a < 1e-12 else -a / (b - a)
+    out: dict = {c.name: {} for c in applicable}
+    out["_interval"] = {}
+    for t in tolerances:
+        if b - a < 1e-12:            # a length at each end of its range: the scale is fixed
+            s_lo = s_hi = 1.0
+        else:
+            u_lo, u_hi = alike_interval(x0, lambda u: _matches(own, draw_at(u), t), grid, refine)
+            s_lo, s_hi = scale_at(u_lo), scale_at(u_hi)
+        s_m = _posterior_median_scale(s_lo, s_hi, len(lengths))
+        for c in applicable:
+            out[c.name][t] = 0.0
+        for c, x, l, h in zip(lengths, v, lo, hi):
+            out[c.name][t] = float(abs(x - s_m * x) / (h - l))
+        out["_interval"][t] = (s_lo, s_hi)
+    return out
+
+
+def _scale_worker(job):
+    ruleset, size, grid, tolerances, params, seed, refine = job
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.fit import SketchDrawer
+
+    return shape_scale_slice(SketchDrawer(get_ruleset(ruleset), size), params, grid, tolerances,
+                             seed, refine)
+
