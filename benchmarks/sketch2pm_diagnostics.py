@@ -1,9 +1,11 @@
-"""What limits the sketch -> parameters accuracy? Twelve measurements.
+"""What limits the sketch -> parameters accuracy? Thirteen measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
     python benchmarks/sketch2pm_diagnostics.py scale-floor             # error no sketch can avoid
     python benchmarks/sketch2pm_diagnostics.py floor --ruleset jewelry   # what one drawing hides
+    python benchmarks/sketch2pm_diagnostics.py floor --ruleset trees --slices scale   # ... its size
+    python benchmarks/sketch2pm_diagnostics.py far-lookalikes   # alike drawings, parameters apart
     python benchmarks/sketch2pm_diagnostics.py regression-views --ruleset R --data W/R/test_a
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
@@ -22,7 +24,14 @@
 * ``scale-floor``: a sketch is normalized in scale (cropped and fitted to the square), so the
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
-  much per length parameter (in units of the parameter's range).
+  much per length parameter (in units of the parameter's range). It assumes the drawing shows
+  no scale at all; ``floor --slices scale`` measures what it does show.
+* ``far-lookalikes``: each of N sampled shapes drawn as the training sketches are; from
+  parameters moved away from its own (a Gaussian step of ``--sigma`` on every applicable
+  normalized parameter), a compass search on the chamfer distance (``SketchFitter.fit``)
+  looks for a drawing like the shape's. Per shape: how far the parameters are from the truth
+  (mean over the applicable ones, normalized) and how many pixels of ink differ, at the start
+  and at the end.
 * ``floor``: each sampled shape drawn again with one continuous parameter at a time moved over
   its range (``shapefam.sketch2pm.identifiability``); the interval of values around its own
   whose drawings match the shape's (identical pixels, or at most t pixels of differing ink)
@@ -68,10 +77,6 @@ from shapefam.sketch2pm.identifiability import INK_TOLERANCE, differing_ink
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-# containers parameters measured in scene units: all scale together with the shape
-CONTAINER_LENGTHS = ("height", "base_radius", "belly_radius", "mouth_radius", "rim_thickness",
-                     "rim_flare", "handle_size", "wall_thickness", "rod_radius", "strut_radius",
-                     "foot_height")
 
 
 def _load() -> dict:
@@ -230,11 +235,11 @@ def cmd_scale_floor(args) -> dict:
     space = rs.space
     rng = np.random.default_rng(args.seed)
     scales = np.exp(np.linspace(np.log(0.2), np.log(5.0), 4001))
-    errors: dict[str, list[float]] = {n: [] for n in CONTAINER_LENGTHS}
+    errors: dict[str, list[float]] = {n: [] for n in rs.lengths}
     for _ in range(args.shapes):
         p = rs.sample(rng)
         mask = space.mask(p)
-        names = [n for n in CONTAINER_LENGTHS if mask[space.continuous_names.index(n)]]
+        names = [n for n in rs.lengths if mask[space.continuous_names.index(n)]]
         lo = np.array([space.parameter(n).low for n in names])
         hi = np.array([space.parameter(n).high for n in names])
         v = np.array([p[n] for n in names])
@@ -290,6 +295,47 @@ def cmd_regression_views(args) -> dict:
     return {"model": model, "data": str(args.data), "sketches": int(len(rows)), "errors": errors}
 
 
+def _far_lookalike(job):
+    ruleset, i, evaluations, sigma, size, seed = job
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.fit import FitConfig, SketchFitter
+
+    rs = get_ruleset(ruleset)
+    space = rs.space
+    rng = np.random.default_rng([seed, i])
+    p = rs.sample(rng)
+    fitter = SketchFitter(rs, size, FitConfig(max_evaluations=evaluations,
+                                              steps=(0.16, 0.08, 0.04, 0.02, 0.01, 0.005)))
+    own = fitter.drawer.draw(p, views=[0], seed=i)[0]
+    x = space.normalize(p)
+    discrete = {d.name: p[d.name] for d in space.discrete}
+    m = space.mask(p).astype(bool)
+    x0 = x.copy()
+    x0[m] = np.clip(x[m] + sigma * rng.standard_normal(int(m.sum())), 0.0, 1.0)
+    start = fitter.drawer.draw(space.validate(space.denormalize(x0, discrete)), views=[0], seed=i)[0]
+    t0 = time.time()
+    r = fitter.fit(own, discrete, x0, seed=i, view=0)
+    end = fitter.drawer.draw(r.params, views=[0], seed=i)[0]
+    label = "-".join(str(p[d.name]) for d in space.discrete)
+    return {"shape": i, "discrete": label,
+            "error_start": float(np.abs(x0 - x)[m].mean()), "error_end": float(np.abs(r.normalized - x)[m].mean()),
+            "ink_start": differing_ink(own, start), "ink_end": differing_ink(own, end),
+            "ink_own": int((own < 128).sum()), "seconds": round(time.time() - t0, 1)}
+
+
+def cmd_far_lookalikes(args) -> dict:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(args.ruleset, i, args.evaluations, args.sigma, args.size, args.seed) for i in range(args.shapes)]
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+        rows = list(ex.map(_far_lookalike, jobs))
+    for r in rows:
+        print(r, flush=True)
+    return {"ruleset": args.ruleset, "shapes": args.shapes, "evaluations": args.evaluations,
+            "sigma": args.sigma, "size": args.size, "seed": args.seed, "rows": rows}
+
+
 def cmd_floor(args) -> dict:
     from shapefam.sketch2pm.identifiability import regression_floor
 
@@ -301,7 +347,7 @@ def cmd_floor(args) -> dict:
 
     res = regression_floor(args.ruleset, shapes=args.shapes, size=args.size, grid=args.grid,
                            tolerances=args.tolerances, refine=args.refine, seed=args.seed, workers=args.workers,
-                           progress=progress)
+                           slices=args.slices, progress=progress)
     from shapefam.procedural import get_ruleset
 
     out = res.to_dict()
@@ -776,6 +822,32 @@ def markdown(res: dict) -> str:
     for r, d in res.get("floor", {}).items():
         ts = d["tolerances"]
         head = " | ".join("identical" if t == "0" or t == 0 else f"within {t} px" for t in ts)
+        if d.get("slices") == "scale":
+            from shapefam.procedural import get_ruleset
+            lengths = get_ruleset(d["ruleset"]).lengths
+            lines += [f"## What one drawing hides: the scale, {r} (`floor --slices scale`)", "",
+                      f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
+                      f"sketches are ({d['size']} px, first view) and again with all its length "
+                      f"parameters (`RuleSet.lengths`: {', '.join(lengths)}) multiplied by one "
+                      f"scale s, every other parameter kept (a {d['grid']}-value grid of log s over "
+                      f"the scales every length allows, walked outward from 1, {d['refine']} "
+                      "bisections at each end). Floor: mean |x - s_m x| in units of the range, s_m "
+                      "the median of the density s^(k-1) on the interval of scales whose drawings "
+                      "match the shape's own (identical, or within t pixels of differing ink); "
+                      "identical drawings bound the error of any reader that sees the drawing and "
+                      f"knows every ratio of the lengths ({d['minutes']} min; rule set version "
+                      f"{d.get('ruleset_version', '?')}). The other parameters do not move (0); the "
+                      "pooled row counts them, as the regression error does.", "",
+                      f"| length parameter | shapes | {head} | shipped network, test (a) |",
+                      "|---|---|" + "---|" * len(ts) + "---|"]
+            for name in lengths:
+                if d["applies"].get(name):
+                    lines.append(f"| {name} | {d['applies'][name]} | "
+                                 + " | ".join(_pct(d["floor"][str(t)][name]) for t in ts)
+                                 + f" | {_pct(d['shipped_error'][name]) if name in d['shipped_error'] else '-'} |")
+            lines += ["| all (pooled, as the regression error) | - | "
+                      + " | ".join(_pct(d["pooled"][str(t)]) for t in ts) + " | - |", ""]
+            continue
         lines += [f"## What one drawing hides, {r} (`floor`)", "",
                   f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
                   f"sketches are ({d['size']} px, first view) and again with one continuous "
@@ -795,6 +867,23 @@ def markdown(res: dict) -> str:
                              + f" | {_pct(d['shipped_error'][name]) if name in d['shipped_error'] else '-'} |")
         lines += ["| all (pooled, as the regression error) | - | "
                   + " | ".join(_pct(d["pooled"][str(t)]) for t in ts) + " | - |", ""]
+    for r, d in res.get("far_lookalikes", {}).items():
+        lines += [f"## Alike drawings, parameters apart: {r} (`far-lookalikes`)", "",
+                  f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
+                  f"sketches are ({d['size']} px, first view). Start: every applicable normalized "
+                  f"parameter moved by a Gaussian step (sigma {d['sigma']}); then a compass search "
+                  f"on the chamfer distance (`SketchFitter.fit`, {d['evaluations']} drawings) "
+                  "looks for the shape's drawing. Parameter distance: mean |x - x_true| over "
+                  "the applicable parameters (units of each range, as the regression error); "
+                  "differing ink: pixels of either drawing farther than "
+                  f"{INK_TOLERANCE} px from the other's ink.", "",
+                  "| shape | discrete | ink pixels | distance, start | ink differing, start "
+                  "| distance, found | ink differing, found |", "|---|---|---|---|---|---|---|"]
+        for row in d["rows"]:
+            lines.append(f"| {row['shape']} | {row['discrete']} | {row['ink_own']} | "
+                         f"{_pct(row['error_start'])} | {row['ink_start']} | {_pct(row['error_end'])} | "
+                         f"{row['ink_end']} |")
+        lines.append("")
     for r, d in res.get("lookalikes", {}).items():
         lines += [f"## Can a drawing show the {d['swap']}? {r} (`lookalikes`)", "",
                   f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
@@ -1018,8 +1107,20 @@ def main(argv=None) -> None:
                    help="differing-ink pixels under which two drawings count alike (0: identical)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--slices", choices=("parameters", "scale"), default="parameters",
+                   help="one parameter at a time, or all the rule set's lengths together")
     p.add_argument("--name", help="entry name (default: the rule set)")
     p.set_defaults(func=cmd_floor, key="floor")
+    p = sub.add_parser("far-lookalikes", help="alike drawings of parameters far apart")
+    p.add_argument("--ruleset", default="containers")
+    p.add_argument("--shapes", type=int, default=8)
+    p.add_argument("--evaluations", type=int, default=200, help="drawings per search")
+    p.add_argument("--sigma", type=float, default=0.12, help="start: Gaussian step per normalized parameter")
+    p.add_argument("--size", type=int, default=128)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_far_lookalikes, key="far_lookalikes")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -1030,7 +1131,7 @@ def main(argv=None) -> None:
         args.size = Suggester.load(args.ruleset).predictor.spec.image_size
     result = args.func(args)
     results = _load()  # read after the (long) measurement: another run may have saved meanwhile
-    if args.key in ("floor", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
+    if args.key in ("floor", "far_lookalikes", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
                     "backends"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:

@@ -204,7 +204,7 @@ def test_floor_section_lists_each_parameter_beside_the_shipped_error(bench, tmp_
     (tmp_path / "sketch2pm.json").write_text(json.dumps(
         {"accuracy": {"trees": {"_per_parameter": {"test_a": {"height": {"error": 0.221}}}}}}))
     args = argparse.Namespace(ruleset="trees", shapes=1, size=64, grid=2, refine=1, tolerances=[0, 50],
-                              seed=0, workers=1)
+                              slices="parameters", seed=0, workers=1)
     res = bench.cmd_floor(args)
     assert res["shipped_error"] == {"height": 0.221} and res["shapes"] == 1
     text = bench.markdown({"floor": {"trees": res}})
@@ -229,3 +229,23 @@ def test_regression_views_as_drawn_is_the_plain_regression_error(bench, toy_data
     assert res["errors"]["as drawn"] == pytest.approx(want, abs=1e-5)
     assert all(0.0 <= v <= 1.0 for v in res["errors"].values())
     assert "| turned +-3 deg |" in bench.markdown({"regression_views": {"toy": res}})
+
+
+def test_far_lookalikes_measures_parameters_and_ink_from_start_to_end_and_writes_its_section(bench):
+    row = bench._far_lookalike(("trees", 0, 6, 0.1, 64, 0))
+    assert 0.0 <= row["error_start"] <= 1.0 and 0.0 <= row["error_end"] <= 1.0
+    assert row["ink_own"] > 0 and row["ink_start"] >= 0 and row["ink_end"] >= 0
+    res = {"ruleset": "trees", "shapes": 1, "evaluations": 6, "sigma": 0.1, "size": 64, "seed": 0,
+           "rows": [row]}
+    text = bench.markdown({"far_lookalikes": {"trees": res}})
+    assert "Alike drawings, parameters apart: trees" in text and f"| 0 | {row['discrete']} |" in text
+
+
+def test_the_scale_floor_section_lists_only_the_lengths(bench):
+    from shapefam.sketch2pm.identifiability import regression_floor
+
+    res = regression_floor("trees", shapes=1, size=64, grid=2, tolerances=(0,), refine=1, slices="scale")
+    d = res.to_dict()
+    d.update(minutes=0.1, ruleset_version="7", shipped_error={"height": 0.2})
+    text = bench.markdown({"floor": {"trees_scale": d}})
+    assert "the scale, trees_scale" in text and "| height | 1 |" in text and "| branch_angle |" not in text
