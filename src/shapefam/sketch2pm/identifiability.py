@@ -214,7 +214,7 @@ def regression_floor(ruleset: str, *, shapes: int = 60, size: int = 128, grid: i
         raise InputError(f"slices must be 'parameters' or 'scale', not {slices!r}", field="slices")
     tolerances = tuple(sorted({int(t) for t in tolerances}))
     rs = get_ruleset(ruleset)
-    if slices == "scale" and not getattr(rs, "lengths", ()):
+    if slices == "scale" and not rs.lengths:
         raise InputError(f"rule set {ruleset!r} declares no length parameters (RuleSet.lengths), "
                          "so its drawings hide no scale", field="slices")
     worker = _worker if slices == "parameters" else _scale_worker
@@ -277,7 +277,7 @@ def shape_scale_slice(drawer, params: dict, grid: int, tolerances=(0,), seed: in
     space = rs.space
     mask = space.mask(params)
     applicable = [c for j, c in enumerate(space.continuous) if mask[j]]
-    lengths = [c for c in applicable if c.name in getattr(rs, "lengths", ())]
+    lengths = [c for c in applicable if c.name in rs.lengths]
     if not lengths:
         return None
     own = drawer.draw(params, views=[0], seed=seed)[0]
