@@ -188,13 +188,19 @@ def test_corner_radius_rounds_the_outline_even_where_the_bevel_needs_more():
     assert 0.01 < low.hausdorff_distance(high) < 0.05
 
 
+@pytest.mark.parametrize("width", [None, 0.65])
 @pytest.mark.parametrize("outline", ["round", "heart", "drop", "star"])
-def test_the_roundest_corners_still_build_a_watertight_pendant(rs, outline):
+def test_the_roundest_corners_still_build_a_watertight_pendant(rs, outline, width):
     combo = {"outline": outline, "decoration": "beads"}
     p = dict(rs.sample(5, combo), thickness=0.16, bevel=1.0, corner_radius=0.05,
              star_depth=0.4, star_points=8.0, heart_cleft=1.0, drop_tip=1.0)
+    if width is not None:
+        # the slimmest star holds no disk of the widest rounding radius: it is rounded by
+        # the most it holds (this corner of the space failed to build before)
+        p["width"] = width
     m = rs.build(p, seed=0).mesh
     assert m.is_watertight and m.is_winding_consistent
     # one outline, still about as wide as high (a deep 8-point star keeps its inner disc)
     poly = body_polygon(p)
-    assert poly.is_valid and poly.geom_type == "Polygon" and poly.area > 0.1
+    # (the slimmest star: rounded to about its inscribed disc, radius 0.14)
+    assert poly.is_valid and poly.geom_type == "Polygon" and poly.area > (0.1 if width is None else 0.06)

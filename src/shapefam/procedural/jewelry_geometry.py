@@ -82,6 +82,15 @@ def outline_points(kind: str, width: float, shape_param: float, star_points: int
     raise ValueError(f"unknown outline {kind!r}")
 
 
+def _inradius(poly: Polygon, iterations: int = 40) -> float:
+    """Radius of the largest disk inside ``poly`` (bisection on the inward buffer)."""
+    lo, hi = 0.0, 0.5 * max(poly.bounds[2] - poly.bounds[0], poly.bounds[3] - poly.bounds[1])
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if poly.buffer(-mid).is_empty else (mid, hi)
+    return lo
+
+
 def smooth_resample(points: np.ndarray, corner_radius: float, max_segment: float) -> np.ndarray:
     """(n, 2): round the corners of a closed outline (radius ``corner_radius``), densified so no
     edge is longer than ``max_segment``; counter-clockwise, no repeated last point.
@@ -92,7 +101,14 @@ def smooth_resample(points: np.ndarray, corner_radius: float, max_segment: float
     """
     poly = Polygon(points).buffer(0)
     r = corner_radius
-    poly = poly.buffer(-r, quad_segs=12).buffer(2 * r, quad_segs=12).buffer(-r, quad_segs=12)
+    opened = poly.buffer(-r, quad_segs=12)
+    if opened.is_empty:
+        # No disk of radius r fits (a slim 8-point star under the widest bevel: its inradius
+        # is 0.143, the radius up to 0.152): round by the most the outline holds instead of
+        # letting it vanish. Every outline this changes failed to build before.
+        r = 0.95 * _inradius(poly)
+        opened = poly.buffer(-r, quad_segs=12)
+    poly = opened.buffer(2 * r, quad_segs=12).buffer(-r, quad_segs=12)
     if poly.geom_type != "Polygon":  # opening split it: keep the largest piece
         poly = max(poly.geoms, key=lambda g: g.area)
     ring = np.asarray(shapely.get_coordinates(poly.exterior))
