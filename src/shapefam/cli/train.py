@@ -2,6 +2,7 @@
 
     shapefam train sketch2pm --ruleset R --data DIR --out runs/NAME [options]
     shapefam train tu-berlin --out FILE.pt [options]     (sketch-domain pre-training)
+    shapefam train refiner --data DIR --out runs/NAME [--init-from MODEL.pt] [options]
 """
 from __future__ import annotations
 
@@ -87,6 +88,24 @@ def register(subparsers) -> None:
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=run_tu_berlin)
 
+    r = sub.add_parser("refiner", help="train a refiner: sketch + drawing of an estimate -> "
+                                       "correction of the continuous parameters")
+    r.add_argument("--data", required=True, help="training dataset folder (as for sketch2pm)")
+    r.add_argument("--out", required=True, help="run folder (pairs/ and the checkpoints go there)")
+    r.add_argument("--pairs", help="pairs folder (default OUT/pairs; drawn there when missing, "
+                                   "resumed when partial)")
+    r.add_argument("--per-row", type=int, default=2, help="perturbed estimates drawn per sketch")
+    r.add_argument("--init-from", metavar="MODEL.pt",
+                   help="start from this sketch2pm network's regression branch (recommended)")
+    r.add_argument("--image-size", type=int, default=128, help="side both images are read at")
+    r.add_argument("--epochs", type=int, default=8)
+    r.add_argument("--batch-size", type=int, default=32)
+    r.add_argument("--lr", type=float, default=2e-3, help="peak step rate (one-cycle)")
+    r.add_argument("--workers", type=int, default=2, help="processes drawing the pairs")
+    r.add_argument("--threads", type=int, default=2)
+    r.add_argument("--seed", type=int, default=0)
+    r.set_defaults(func=run_refiner)
+
 
 def run_sketch2pm(args) -> int:
     from shapefam.sketch2pm.config import TrainConfig
@@ -136,4 +155,22 @@ def run_tu_berlin(args) -> int:
     metrics = pretrain_tu_berlin(config, args.out, root=args.data, progress=progress)
     last = metrics["epochs"][-1] if metrics["epochs"] else {}
     print(json.dumps({"checkpoint": args.out, "seconds": round(metrics["seconds"], 1), **last}))
+    return 0
+
+
+def run_refiner(args) -> int:
+    from pathlib import Path
+
+    from shapefam.sketch2pm.refine import make_pairs, train_refiner
+
+    out = Path(args.out)
+    pairs = Path(args.pairs) if args.pairs else out / "pairs"
+    make_pairs(args.data, pairs, per_row=args.per_row, workers=args.workers, seed=args.seed,
+               progress=lambda i, n, t: log.info("pairs: %d/%d chunks, %.1f min", i, n, t / 60))
+    best = train_refiner(pairs, args.data, out, init_from=args.init_from,
+                         image_size=args.image_size, epochs=args.epochs,
+                         batch_size=args.batch_size, lr=args.lr, threads=args.threads,
+                         seed=args.seed, progress=log.info)
+    history = json.loads((out / "metrics.json").read_text())
+    print(json.dumps({"checkpoint": str(best), **min(history, key=lambda h: h["error_after"])}))
     return 0

@@ -51,10 +51,11 @@ class CompactBackbone(nn.Module):
     default_image_size = 112
     default_hidden = (256,)
 
-    def __init__(self, widths: tuple[int, ...] = (24, 32, 64, 128, 256), pool: int = 2):
+    def __init__(self, widths: tuple[int, ...] = (24, 32, 64, 128, 256), pool: int = 2,
+                 in_channels: int = 1):
         super().__init__()
         stem, *stages = widths
-        layers: list[nn.Module] = [ConvBNAct(1, stem, 3, 2)]
+        layers: list[nn.Module] = [ConvBNAct(in_channels, stem, 3, 2)]
         ch = stem
         for i, w in enumerate(stages):
             layers.append(ConvBNAct(ch, w, 3, 2))
