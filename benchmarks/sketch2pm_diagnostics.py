@@ -732,11 +732,14 @@ def cmd_real_pair(args) -> dict:
         for name, model in (("a", args.a), ("b", args.b)):
             runs = []
             backend = getattr(args, f"backend_{name}", None) or "auto"
+            refine = getattr(args, f"refine_{name}", 0) or 0
+            refiner = getattr(args, f"refiner_{name}", None)
             for s in args.seeds:
                 out = Path(tmp) / f"{name}{s}"
                 human_gallery(out, per_category=args.per_category, rulesets=[args.ruleset],
                               models={args.ruleset: model}, data_root=args.data, build_seed=s,
-                              backend=backend)
+                              backend=backend, refine=refine,
+                              refiners={args.ruleset: refiner} if refiner else None)
                 runs.append(json.loads((out / "agreement.json").read_text())["sketches"])
             scores[name] = np.mean([[r["best_of_k"] for r in run] for run in runs], 0)
             reads[name] = [[s["discrete"] for s in r["suggestions"]] for r in runs[0]]
@@ -745,6 +748,7 @@ def cmd_real_pair(args) -> dict:
            "model_b": getattr(args, "label_b", None) or str(args.b), "seeds": list(args.seeds),
            "backend_a": getattr(args, "backend_a", None) or "auto",
            "backend_b": getattr(args, "backend_b", None) or "auto",
+           "refine_a": getattr(args, "refine_a", 0) or 0, "refine_b": getattr(args, "refine_b", 0) or 0,
            **paired_agreement(scores["a"], scores["b"]),
            "top1_changed": int(sum(x[0] != y[0] for x, y in zip(reads["a"], reads["b"]))),
            "categories": {g: {"sketches": int(sum(x == g for x in groups)),
@@ -1059,6 +1063,11 @@ def main(argv=None) -> None:
     p.add_argument("--backend-a", choices=("auto", "torch", "int8"), default="auto",
                    help="who runs network A (shapefam.sketch2pm.int8; default auto)")
     p.add_argument("--backend-b", choices=("auto", "torch", "int8"), default="auto")
+    p.add_argument("--refine-a", type=int, default=0, metavar="N",
+                   help="refine network A's suggestions N steps (Suggester.refine; default 0)")
+    p.add_argument("--refine-b", type=int, default=0, metavar="N")
+    p.add_argument("--refiner-a", help="refiner checkpoint for --refine-a (default: the shipped one)")
+    p.add_argument("--refiner-b", help="refiner checkpoint for --refine-b (default: the shipped one)")
     p.add_argument("--label-a", help="what the report calls network A (default: its path)")
     p.add_argument("--label-b", help="what the report calls network B (default: its path)")
     p.add_argument("--name", help="the report's entry (default: the rule set; give another to "

@@ -29,6 +29,11 @@ def register(subparsers) -> None:
     p.add_argument("--fit-below", type=float, default=1.0, metavar="P",
                    help="with --fit: only when the first suggestion's probability is below P "
                         "(default 1: always)")
+    p.add_argument("--refine", type=int, default=0, metavar="N",
+                   help="correct the continuous parameters with N steps of the rule set's "
+                        "refiner (each draws the suggestion and compares it with the sketch; "
+                        "~0.15 s per step and suggestion; default 0: off)")
+    p.add_argument("--refiner", help="a refiner checkpoint (default: the shipped one)")
     p.set_defaults(func=run)
 
 
@@ -40,6 +45,8 @@ def run(args) -> int:
         raise InputError(f"must be at least 1, got {args.k}", field="-k")
     if args.fit < 0:
         raise InputError(f"must be >= 0, got {args.fit}", field="--fit")
+    if args.refine < 0:
+        raise InputError(f"must be >= 0, got {args.refine}", field="--refine")
     if not 0.0 <= args.fit_below <= 1.0:
         raise InputError(f"must be in [0, 1], got {args.fit_below}", field="--fit-below")
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
@@ -52,7 +59,8 @@ def run(args) -> int:
 
         fit = FitConfig(max_evaluations=args.fit)
     entries = suggest_to_folder(suggester, args.sketch, args.out, k=args.k, formats=formats,
-                                seed=args.seed, fit=fit, fit_below=args.fit_below)
+                                seed=args.seed, fit=fit, fit_below=args.fit_below,
+                                refine=args.refine, refiner=args.refiner)
     for e in entries:
         disc = ", ".join(f"{k}={v}" for k, v in e["discrete"].items())
         dist = f"  drawing distance {e['drawing_distance']:.4f}" if "drawing_distance" in e else ""

@@ -148,7 +148,8 @@ def _nearest_training(index, sketch_img: np.ndarray, k: int = 3) -> list[np.ndar
 def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os.PathLike, *,
                      title: str, k: int = 3, size: int = 96, retrieval_root=None,
                      random_pool: int = 24, seed: int = 0, models: dict | None = None,
-                     note: str = "", build_seed: int = 0, backend: str = "auto") -> dict:
+                     note: str = "", build_seed: int = 0, backend: str = "auto",
+                     refine: int = 0, refiners: dict | None = None) -> dict:
     """Suggestions for ``items`` = [(rule set, group name, sketch image), ...]: writes row
     pictures and ``index.html`` to ``out_dir`` and returns the agreement summary. ``backend``
     runs the networks (as in :class:`~shapefam.sketch2pm.predict.SketchPredictor`).
@@ -186,6 +187,8 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
             log.warning("%s/%s sketch %d skipped: %s", r, group, i, exc)
             continue
         suggestions = sug.suggest(img, k)
+        if refine:
+            suggestions = sug.refine(img, suggestions, refine, refiner=(refiners or {}).get(r))
         drawings, previews, labels, scores = [], [], [], []
         for s in suggestions:
             d, p, raw = draw.get(s.params, build_seed)
@@ -239,10 +242,11 @@ def suggestions_page(items: list[tuple[str, str, np.ndarray]], out_dir: str | os
 
 def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: int = 0,
                   data_root=None, retrieval_root=None, rulesets=None, models=None,
-                  build_seed: int = 0, backend: str = "auto") -> dict:
+                  build_seed: int = 0, backend: str = "auto", refine: int = 0,
+                  refiners: dict | None = None) -> dict:
     """Run the shipped models on TU-Berlin sketches of the categories in :data:`CATEGORIES`
     (``per_category`` random sketches each) and write ``out_dir/index.html``; ``build_seed``
-    and ``backend`` as in :func:`suggestions_page`."""
+    ``backend``, ``refine`` and ``refiners`` as in :func:`suggestions_page`."""
     from shapefam.datasets import tu_berlin
     from shapefam.sketch2pm.suggest import shipped_models
 
@@ -266,7 +270,8 @@ def human_gallery(out_dir: str | os.PathLike, *, per_category: int = 6, seed: in
         raise InputError("no sketches to run (no models or no matching categories)")
     return suggestions_page(items, out_dir, title="Human sketches (TU-Berlin) -> shape suggestions",
                             retrieval_root=retrieval_root, seed=seed, models=models,
-                            build_seed=build_seed, backend=backend,
+                            build_seed=build_seed, backend=backend, refine=refine,
+                            refiners=refiners,
                             note="Each row: a TU-Berlin sketch, then the top-3 suggestions as line "
                                  "drawings from the same view (top) and shaded previews (bottom).")
 

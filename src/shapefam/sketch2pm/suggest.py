@@ -482,6 +482,59 @@ class Suggester:
                               config or FitConfig(), views=sketch_views(self.ruleset), backend=backend)
         return [s for s, _ in fitter.rerank(image, suggestions, seed=seed)]
 
+    # -- learned refinement ------------------------------------------------------------------
+
+    def refine(self, image, suggestions: Sequence[Suggestion], steps: int = 2, *,
+               refiner=None, prepared: bool = False, backend: str | None = None) -> list[Suggestion]:
+        """Correct the suggestions' continuous parameters with a refiner
+        (:mod:`shapefam.sketch2pm.refine`): each step draws a suggestion and the refiner, reading
+        the sketch beside that drawing, moves its parameters. About 0.1-0.2 s per step and
+        suggestion for a 3D rule set. Ranks and probabilities stay as they were.
+
+        Parameters
+        ----------
+        image : image
+            The sketch (as for :meth:`suggest`); ``prepared``: already preprocessed at the
+            refiner's drawing size.
+        suggestions : list of Suggestion
+        steps : int
+        refiner : path or RefinerNet, optional
+            Default: the shipped refiner of the rule set (InputError when there is none).
+        """
+        from shapefam.sketch2pm.fit import sketch_views
+        from shapefam.sketch2pm.refine import Refiner, RefinerNet, load_refiner, shipped_refiner
+
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise InputError(f"steps must be a non-negative integer, got {steps!r}", field="steps")
+        suggestions = list(suggestions)
+        if not suggestions or steps == 0:
+            return suggestions
+        if refiner is None:
+            refiner = shipped_refiner(self.ruleset.name)
+        net = refiner if isinstance(refiner, RefinerNet) else load_refiner(refiner)
+        if net.spec.ruleset != self.ruleset.name:
+            raise InputError(f"the refiner is for rule set {net.spec.ruleset!r}, not "
+                             f"{self.ruleset.name!r}", field="refiner")
+        if not prepared:
+            from shapefam.sketch2pm.preprocess import preprocess_sketch
+
+            image = preprocess_sketch(image, net.spec.draw_size)
+        image = np.asarray(image)
+        if image.shape != (net.spec.draw_size, net.spec.draw_size):
+            raise InputError(f"a prepared sketch must be {net.spec.draw_size} px square, got "
+                             f"{image.shape}", field="image")
+        ref = Refiner(self.ruleset, net, backend=backend)
+        views = [ref.closest_view(image, s.continuous_normalized, s.discrete, sketch_views(self.ruleset))
+                 for s in suggestions]
+        with self._torch_threads():
+            x, _ = ref.refine(np.stack([image] * len(suggestions)),
+                              np.stack([s.continuous_normalized for s in suggestions]),
+                              [s.discrete for s in suggestions], steps=steps, views=views)
+        space = self.ruleset.space
+        return [Suggestion(s.rank, s.probability, dict(s.discrete),
+                           space.validate(space.denormalize(x[i], s.discrete)), x[i].copy())
+                for i, s in enumerate(suggestions)]
+
     # -- building ----------------------------------------------------------------------------
 
     def build(self, suggestion_or_params, seed: int = 0):
@@ -594,7 +647,8 @@ def preview_image(ruleset, shape, size: int = 256) -> np.ndarray:
 
 def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k: int = 3,
                       formats: Sequence[str] = ("obj", "glb", "stl"), *, seed: int = 0,
-                      preview_size: int = 256, fit=None, fit_below: float = 1.0) -> list[dict]:
+                      preview_size: int = 256, fit=None, fit_below: float = 1.0,
+                      refine: int = 0, refiner=None) -> list[dict]:
     """Write the top-``k`` suggestions of a sketch to a folder.
 
     Files: ``sketch.png`` (the network input), per rank ``r``: ``suggestion_<r>.<fmt>`` meshes,
@@ -603,7 +657,9 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
 
     ``fit`` (a :class:`~shapefam.sketch2pm.fit.FitConfig`) re-ranks the suggestions by
     :meth:`Suggester.fit` when the first one's probability is below ``fit_below``; the summary
-    then holds each one's ``drawing_distance`` and ``"fit"`` the settings.
+    then holds each one's ``drawing_distance`` and ``"fit"`` the settings. ``refine`` steps of
+    :meth:`Suggester.refine` (with ``refiner``, default the shipped one) correct the continuous
+    parameters first; the summary's ``"refine"`` says how many.
 
     Returns
     -------
@@ -624,6 +680,8 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
         pred = suggester.predictor.predict(image)
     prepared = pred.image
     suggestions = suggester._suggestions(pred.continuous, pred.discrete_probs, k)
+    if refine:
+        suggestions = suggester.refine(image, suggestions, refine, refiner=refiner)
     if fit is not None:
         suggestions = suggester.fit(prepared, suggestions, fit, below=fit_below, seed=seed,
                                     prepared=True)
@@ -643,6 +701,8 @@ def suggest_to_folder(suggester: Suggester, image, out_dir: str | os.PathLike, k
                "model": str(suggester.model_path or ""),
                "backend": getattr(suggester.predictor, "backend", "torch"), "k": int(k),
                "sketch": "sketch.png", "suggestions": entries}
+    if refine:
+        summary["refine"] = {"steps": int(refine)}
     if fit is not None:
         summary["fit"] = {"steps": list(fit.steps), "max_evaluations": int(fit.max_evaluations),
                           "switch_margin": float(fit.switch_margin), "below": float(fit_below),
