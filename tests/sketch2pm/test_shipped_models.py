@@ -52,3 +52,27 @@ def test_shipped_model_suggests_for_bundled_examples(ruleset):
                                    atol=1e-5)
     shape = s.build(batch[0][0])
     assert len(shape.mesh.faces) > 0
+
+
+def test_shipped_refiners_load_and_keep_suggestions_valid():
+    from PIL import Image
+
+    from shapefam.sketch2pm.refine import load_refiner
+
+    refiners = sorted(MODELS_DIR.glob("*/refiner.pt"))
+    assert refiners, "no refiner shipped"
+    for path in refiners:
+        assert path.stat().st_size < 8_000_000
+        assert "## Refiner" in (path.parent / "MODEL_CARD.md").read_text()
+        ruleset = path.parent.name
+        net = load_refiner(path)
+        s = Suggester.load(ruleset)
+        assert net.spec.ruleset == ruleset
+        assert net.spec.num_continuous == s.ruleset.space.num_continuous
+        for p in example_sketches()[ruleset]:
+            img = np.asarray(Image.open(p))
+            first = s.suggest(img, k=1)
+            refined = s.refine(img, first, 2)  # the shipped refiner by default
+            assert refined[0].discrete == first[0].discrete
+            assert s.ruleset.space.validate(refined[0].params) == refined[0].params
+            assert len(s.build(refined[0]).mesh.faces) > 0
