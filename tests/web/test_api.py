@@ -443,3 +443,23 @@ def test_default_app_loads_shipped_models_lazily(tmp_path, monkeypatch):
     preloaded = create_app(rulesets=["containers"], preload=True)
     with TestClient(preloaded):
         assert "containers" in preloaded.state.ctx._suggesters
+
+
+def test_suggest_with_refine_matches_the_library(client, untrained_suggesters):
+    rulesets = {r["name"]: r for r in client.get("/api/rulesets").json()}
+    assert rulesets["jewelry"]["has_refiner"] is True
+    assert rulesets["trees"]["has_refiner"] is False
+    body = dict(_strokes_body(k=2, refine=1), ruleset="jewelry")
+    res = client.post("/api/suggest", json=body)
+    assert res.status_code == 200, res.text
+    got = res.json()["suggestions"]
+    sug = untrained_suggesters["jewelry"]
+    img = rasterize_strokes([np.asarray(s, float) for s in STROKES], CANVAS, 4.0)
+    direct = sug.refine(img, sug.suggest(img, k=2), 1)
+    assert [g["discrete"] for g in got] == [d.discrete for d in direct]
+    assert got[0]["continuous_normalized"] == pytest.approx(list(direct[0].continuous_normalized), abs=1e-5)
+    up = client.post("/api/suggest", data={"ruleset": "jewelry", "k": "2", "refine": "1"},
+                     files={"image": ("sketch.png", _png(img), "image/png")})
+    assert up.status_code == 200, up.text
+    _assert_error(client.post("/api/suggest", json=dict(body, refine=50)), 400, "refine")
+    _assert_error(client.post("/api/suggest", json=dict(body, ruleset="trees")), 400, "refiner")

@@ -258,3 +258,39 @@ def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artif
                   if row.find_elements(By.CSS_SELECTOR, ".slider-tag")}
         browser.save_screenshot(str(artifacts / "web_e2e_hidden_parameters.png"))
     assert tagged == {p.name for p in get_ruleset("jewelry").space.continuous if not p.visible}
+
+
+def test_match_my_lines_refines_where_a_refiner_ships(browser, tmp_path, artifacts):
+    from selenium.webdriver.support.ui import Select
+
+    from shapefam.web.app import create_app
+    from shapefam.web.server import BackgroundServer
+
+    suggesters, _ = _suggesters(tmp_path)
+    state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
+    with BackgroundServer(create_app(suggesters)) as srv:
+        browser.get(srv.url + "/")
+        _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
+        Select(browser.find_element(By.ID, "ruleset")).select_by_value("jewelry")
+        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "jewelry",
+              what="the jewelry rule set")
+        ring = [(0.5 + 0.28 * np.cos(t), 0.55 + 0.32 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
+        _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
+        _wait(lambda: state("window.shapefam.state.suggestions.length") == 3, what="suggestions")
+        before = state("window.shapefam.state.suggestions")
+        button = browser.find_element(By.ID, "refine-lines")
+        assert button.is_displayed() and button.is_enabled()
+        button.click()
+        _wait(lambda: "matched to your lines" in browser.find_element(By.ID, "status").text, timeout=60,
+              what="the refined suggestions")
+        after = state("window.shapefam.state.suggestions")
+        # the same discrete choices in the same order; the continuous parameters moved
+        assert [s["discrete"] for s in after] == [s["discrete"] for s in before]
+        assert any(a["continuous_normalized"] != b["continuous_normalized"] for a, b in zip(after, before))
+        assert "refiner" in browser.find_element(By.ID, "cards-hint").text
+        browser.save_screenshot(str(artifacts / "web_e2e_match_lines.png"))
+        # no refiner ships for trees: no button
+        Select(browser.find_element(By.ID, "ruleset")).select_by_value("trees")
+        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "trees",
+              what="the trees rule set")
+        assert not browser.find_element(By.ID, "refine-lines").is_displayed()

@@ -39,6 +39,7 @@ def _summary(ctx: WebContext, name: str) -> dict:
     return {"name": name, "dimension": int(rs.dimension), "has_model": ctx.has_model(name),
             "untrained": ctx.is_untrained(name),
             "fit_recommended": fit_recommended(rs),
+            "has_refiner": _has_refiner(name),
             "num_continuous": rs.space.num_continuous,
             "discrete": {p.name: list(p.values) for p in rs.space.discrete}}
 
@@ -73,6 +74,8 @@ _SUGGEST_BODIES = {
                     "k": {"type": "integer", "minimum": 1, "default": 3},
                     "fit": {"type": "integer", "minimum": 0, "default": 0,
                             "description": "fit the suggestions to the sketch (drawings each)"},
+                    "refine": {"type": "integer", "minimum": 0, "default": 0,
+                               "description": "refining steps of the rule set's refiner"},
                     "image": {"type": "string", "format": "binary",
                               "description": "PNG, JPEG or WebP drawing, dark ink on light paper"}}}},
         },
@@ -97,11 +100,27 @@ def _check_strokes(req: StrokeSuggestRequest, ctx: WebContext) -> None:
                                  field=f"strokes.{i}.{j}")
     _check_k(req.k, ctx)
     _check_fit(req.fit, ctx)
+    _check_refine(req.refine, ctx)
 
 
 def _check_k(k: int, ctx: WebContext) -> None:
     if k > ctx.settings.max_k:
         raise InputError(f"k={k}; at most {ctx.settings.max_k}", field="k")
+
+
+def _has_refiner(name: str) -> bool:
+    from shapefam.sketch2pm.refine import shipped_refiner
+
+    try:
+        shipped_refiner(name)
+    except InputError:
+        return False
+    return True
+
+
+def _check_refine(steps: int, ctx: WebContext) -> None:
+    if steps > ctx.settings.max_refine_steps:
+        raise InputError(f"refine={steps}; at most {ctx.settings.max_refine_steps} steps", field="refine")
 
 
 def _check_fit(fit: int, ctx: WebContext) -> None:
@@ -142,9 +161,9 @@ async def _parse_suggest(request: Request, ctx: WebContext) -> tuple[str, str, d
         return req.ruleset, "strokes", {"strokes": [np.asarray(st, dtype=np.float64) for st in req.strokes],
                                         "canvas_size": (int(req.canvas[0]), int(req.canvas[1])),
                                         "stroke_width": float(req.stroke_width), "k": int(req.k),
-                                        "fit": int(req.fit)}
+                                        "fit": int(req.fit), "refine": int(req.refine)}
     if ctype == "multipart/form-data":
-        form = await request.form(max_files=1, max_fields=5, max_part_size=64 * 1024)
+        form = await request.form(max_files=1, max_fields=6, max_part_size=64 * 1024)
         try:
             ruleset = form.get("ruleset")
             if not isinstance(ruleset, str) or not ruleset:
@@ -159,13 +178,18 @@ async def _parse_suggest(request: Request, ctx: WebContext) -> tuple[str, str, d
                 raise InputError(f"expected a whole number >= 0, got {fit_text!r}", field="fit")
             fit = int(fit_text)
             _check_fit(fit, ctx)
+            refine_text = form.get("refine", "0")
+            if not isinstance(refine_text, str) or not re.fullmatch(r"\s*\d{1,2}\s*", refine_text):
+                raise InputError(f"expected a whole number >= 0, got {refine_text!r}", field="refine")
+            refine = int(refine_text)
+            _check_refine(refine, ctx)
             upload = form.get("image")
             if upload is None or isinstance(upload, str):
                 raise InputError("missing file field (a PNG, JPEG or WebP drawing)", field="image")
             data = await upload.read()
         finally:
             await form.close()
-        return ruleset, "image", {"data": data, "k": k, "fit": fit}
+        return ruleset, "image", {"data": data, "k": k, "fit": fit, "refine": refine}
     raise InputError(f"content type {ctype or 'none'}: send application/json strokes or a "
                      "multipart/form-data image upload", field="content-type")
 
@@ -192,13 +216,15 @@ async def suggest(request: Request):
 
     def work():  # in the pool: loading a model on first use and decoding an image block too
         sug = ctx.suggester(ruleset)
-        if kind == "strokes" and not kw["fit"]:
+        if kind == "strokes" and not kw["fit"] and not kw["refine"]:
             return sug.suggest_strokes(kw["strokes"], kw["canvas_size"], stroke_width=kw["stroke_width"], k=kw["k"])
-        if kind == "strokes":  # the fit compares drawings: it needs the sketch as an image
+        if kind == "strokes":  # fit and refine compare drawings: they need the sketch as an image
             image = rasterize_strokes(kw["strokes"], kw["canvas_size"], kw["stroke_width"])
         else:
             image = _decode_image(kw["data"], ctx)
         result = sug.suggest(image, k=kw["k"])
+        if kw["refine"]:  # (the ray caster: pool threads cannot use the EGL context, below)
+            result = sug.refine(image, result, kw["refine"], backend="embree")
         if kw["fit"]:
             from shapefam.sketch2pm.fit import FitConfig
 

@@ -38,6 +38,9 @@ class StrokeSuggestRequest(_Strict):
     k: int = Field(3, ge=1, description="how many suggestions")
     fit: int = Field(0, ge=0, description="fit the suggestions to the sketch with up to this many "
                      "drawings each and re-rank them by drawing distance (0: off; slow: seconds)")
+    refine: int = Field(0, ge=0, description="refine the suggestions' continuous parameters with "
+                        "this many steps of the rule set's refiner (0: off; ~0.1 s a step and "
+                        "suggestion); see has_refiner")
 
 
 class SuggestionOut(BaseModel):
@@ -85,6 +88,8 @@ class RulesetSummary(BaseModel):
     untrained: bool = Field(False, description="the model is a randomly initialised network")
     fit_recommended: bool = Field(True, description="fitting suggestions to the sketch is offered "
                                   "for this rule set (off where it fails for a structural reason)")
+    has_refiner: bool = Field(False, description="a refiner is shipped for this rule set "
+                              "(the suggest request's refine)")
     num_continuous: int
     discrete: dict[str, list[str]]
 

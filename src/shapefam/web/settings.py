@@ -30,6 +30,8 @@ class WebSettings:
         Parameter sets remembered behind suggestion mesh URLs (LRU); an evicted URL answers 404.
     workers : int
         Threads that run suggestions and mesh builds (requests beyond them queue).
+    max_refine_steps : int
+        Most refining steps a request may ask for (``refine``; each draws every suggestion).
     max_fit_evaluations : int
         Most drawings per suggestion a request may ask for when it fits the suggestions to the
         sketch (``fit``; each drawing of a 3D shape costs ~0.1 s, and k suggestions are fitted).
@@ -46,11 +48,12 @@ class WebSettings:
     known_params_size: int = 4096
     workers: int = 4
     max_fit_evaluations: int = 30
+    max_refine_steps: int = 4
 
     def __post_init__(self):
         for name in ("max_upload_bytes", "max_image_side", "max_strokes", "max_points",
                      "max_canvas_side", "max_k", "mesh_cache_size", "known_params_size", "workers",
-                     "max_fit_evaluations"):
+                     "max_fit_evaluations", "max_refine_steps"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"must be >= 1, got {getattr(self, name)!r}", field=name)
         if not self.request_timeout_s > 0:

@@ -9,6 +9,8 @@ const NETWORK_HINT = "ranked by the network's probability · click one to refine
 const FIT_HINT = 'fitted to your drawing · ranked by how closely each one matches it';
 const FIT_TITLE = 'Draw each suggestion, adjust its parameters until the drawing matches yours, '
   + 'and rank them by how closely they match (several seconds)';
+const REFINE_STEPS = 2;        // steps of the learned refiner for "Match my lines"
+const REFINE_HINT = "corrected by the refiner to match your lines · ranked by the network's probability";
 const BUILD_DEBOUNCE = 180;   // ms after the last slider move
 
 const $ = (sel) => document.querySelector(sel);
@@ -112,7 +114,7 @@ async function selectRuleset(name) {
 // ------------------------------------------------------------------ suggestions
 const scheduleSuggest = debounce(() => suggestNow(), SUGGEST_DEBOUNCE);
 
-async function suggestRequest(fit = 0) {
+async function suggestRequest(fit = 0, refine = 0) {
   const strokes = sketch.allStrokes();
   const widths = new Set(strokes.map((s) => s.width));
   if (sketch.background || widths.size > 1) {   // one image carries mixed widths and uploads
@@ -120,6 +122,7 @@ async function suggestRequest(fit = 0) {
     form.append('ruleset', state.ruleset);
     form.append('k', String(K));
     if (fit) form.append('fit', String(fit));
+    if (refine) form.append('refine', String(refine));
     form.append('image', await sketch.toPNG(), 'sketch.png');
     return { method: 'POST', body: form };
   }
@@ -128,6 +131,7 @@ async function suggestRequest(fit = 0) {
     stroke_width: strokes[0].width, strokes: strokes.map((s) => s.points),
   };
   if (fit) body.fit = fit;
+  if (refine) body.refine = refine;
   return { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) };
 }
 
@@ -188,6 +192,31 @@ async function fitNow() {
   }
 }
 
+// "Match my lines": the same suggestions, their proportions corrected by the learned refiner
+async function refineNow() {
+  if (!state.detail || !state.detail.has_refiner || sketch.isEmpty || state.inFlight) return;
+  scheduleSuggest.cancel();
+  state.inFlight = true;
+  const seq = ++state.seq;
+  const ruleset = state.ruleset;
+  $('#refine-lines').disabled = true;
+  setStatus('Matching the suggestions to your lines…', 'busy');
+  try {
+    const res = await api('/api/suggest', await suggestRequest(0, REFINE_STEPS));
+    if (seq === state.seq && ruleset === state.ruleset) {
+      $('#cards-hint').textContent = REFINE_HINT;
+      applySuggestions(res.suggestions);
+      setStatus(`${res.suggestions.length} suggestions matched to your lines · ${(res.elapsed_ms / 1000).toFixed(1)} s`, 'ok');
+    }
+  } catch (err) {
+    setStatus(err.message, 'error');
+  } finally {
+    state.inFlight = false;
+    renderCards();
+    if (state.pending) { state.pending = false; suggestNow(); }
+  }
+}
+
 function applySuggestions(list) {
   state.suggestions = list;
   state.selected = Math.min(state.selected, Math.max(0, list.length - 1));
@@ -223,6 +252,9 @@ function renderCards() {
   empty.style.display = list.length ? 'none' : '';
   const fitOk = !state.detail || state.detail.fit_recommended !== false;
   $('#fit').disabled = !list.length || !fitOk;
+  const refineOk = !!(state.detail && state.detail.has_refiner);
+  $('#refine-lines').hidden = !refineOk;
+  $('#refine-lines').disabled = !list.length || !refineOk;
   $('#fit').title = fitOk ? FIT_TITLE
     : 'Fitting measured no better than the network for this shape family';
   cardViewers.forEach((v, i) => {
@@ -386,6 +418,7 @@ sketch.addEventListener('change', () => {
 });
 $('#live').addEventListener('change', () => { if ($('#live').checked) scheduleSuggest(); });
 $('#fit').addEventListener('click', () => fitNow());
+$('#refine-lines').addEventListener('click', () => refineNow());
 $('#undo').addEventListener('click', () => sketch.undo());
 $('#redo').addEventListener('click', () => sketch.redo());
 $('#clear').addEventListener('click', () => sketch.clear());
