@@ -216,6 +216,7 @@ def make_pairs(source, out, *, per_row: int = 2, workers: int = 2, seed: int = 0
     meta.write_text(json.dumps(info, indent=1))
     jobs = [(str(source), str(out), ds.ruleset, c, per_row, seed, backend) for c in chunks]
     t0 = time.time()
+    pool = None
     if workers <= 1:
         done = map(_pairs_chunk, jobs)
     else:
@@ -223,9 +224,13 @@ def make_pairs(source, out, *, per_row: int = 2, workers: int = 2, seed: int = 0
 
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
         done = pool.map(_pairs_chunk, jobs)
-    for i, p in enumerate(done):
-        if progress:
-            progress(i + 1, len(jobs), time.time() - t0)
+    try:
+        for i, _ in enumerate(done):
+            if progress:
+                progress(i + 1, len(jobs), time.time() - t0)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     return out
 
 
@@ -254,7 +259,7 @@ def _masked_mse(pred, target, mask):
 
 
 def train_refiner(pairs_dir, source, out, *, init_from=None, image_size: int = 128,
-                  epochs: int = 8, batch_size: int = 32, lr: float = 1e-3,
+                  epochs: int = 8, batch_size: int = 32, lr: float = 2e-3,
                   weight_decay: float = 5e-4, val_every: int = 20, threads: int = 2,
                   seed: int = 0, resume: bool = True, progress=print,
                   augment="default") -> Path:
