@@ -36,6 +36,19 @@ def test_row_view_reads_the_camera_of_a_variant_name():
     assert row_view("width2") == 0
 
 
+def test_a_refiner_starts_from_an_ensembles_regression_branch():
+    from shapefam.sketch2pm.networks import ClassifierEnsemble
+
+    spec = ModelSpec(architecture="two_branch", backbone="compact", num_continuous=4,
+                     discrete_sizes=(3,), image_size=64)
+    members = [build_model(spec).eval(), build_model(spec).eval()]
+    net = RefinerNet(RefinerSpec(ruleset="x", num_continuous=4, image_size=64, draw_size=64))
+    net.init_from_regression(ClassifierEnsemble(members))
+    assert torch.equal(net.fc[0].weight, members[0].regression_trunk.fc[0].weight)
+    with pytest.raises(InputError, match="regression branch"):
+        net.init_from_regression(torch.nn.Linear(2, 2))
+
+
 def test_refiner_started_from_a_regression_branch_sees_only_differences():
     spec = ModelSpec(architecture="two_branch", backbone="compact", num_continuous=4,
                      discrete_sizes=(3,), image_size=64)

@@ -95,7 +95,12 @@ class RefinerNet(nn.Module):
         """Start from a trained two-branch network's regression trunk. The stem's filters see
         the sketch with their trained weights and the drawing with the same weights negated,
         so the first features respond to where the two differ."""
-        trunk = model.regression_trunk
+        if hasattr(model, "members"):  # an ensemble: its continuous outputs are the first member's
+            model = model.members[0]
+        trunk = getattr(model, "regression_trunk", None)
+        if trunk is None or not hasattr(trunk, "backbone") or not hasattr(trunk.backbone, "features"):
+            raise InputError("the network has no compact regression branch to start from",
+                             field="init_from")
         state = {k: v.clone() for k, v in trunk.backbone.state_dict().items()}
         stem = "features.0.0.weight"
         state[stem] = torch.cat([state[stem], -state[stem]], dim=1)
