@@ -236,9 +236,15 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
     (artifacts / "web_e2e_models.json").write_text(json.dumps(kinds, indent=1))
 
 
-def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artifacts):
+def _choose_ruleset(browser, state, name):
     from selenium.webdriver.support.ui import Select
 
+    Select(browser.find_element(By.ID, "ruleset")).select_by_value(name)
+    _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == name,
+          what=f"the {name} rule set")
+
+
+def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artifacts):
     from shapefam.web.app import create_app
     from shapefam.web.server import BackgroundServer
 
@@ -247,9 +253,7 @@ def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artif
     with BackgroundServer(create_app(suggesters)) as srv:
         browser.get(srv.url + "/")
         _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
-        Select(browser.find_element(By.ID, "ruleset")).select_by_value("jewelry")
-        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "jewelry",
-              what="the jewelry rule set")
+        _choose_ruleset(browser, state, "jewelry")
         ring = [(0.5 + 0.3 * np.cos(t), 0.5 + 0.3 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
         _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
         _wait(lambda: len(browser.find_elements(By.CSS_SELECTOR, "#sliders .slider")) > 0, what="sliders")
@@ -261,8 +265,6 @@ def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artif
 
 
 def test_match_my_lines_refines_where_a_refiner_ships(browser, tmp_path, artifacts):
-    from selenium.webdriver.support.ui import Select
-
     from shapefam.web.app import create_app
     from shapefam.web.server import BackgroundServer
 
@@ -271,9 +273,7 @@ def test_match_my_lines_refines_where_a_refiner_ships(browser, tmp_path, artifac
     with BackgroundServer(create_app(suggesters)) as srv:
         browser.get(srv.url + "/")
         _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
-        Select(browser.find_element(By.ID, "ruleset")).select_by_value("jewelry")
-        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "jewelry",
-              what="the jewelry rule set")
+        _choose_ruleset(browser, state, "jewelry")
         ring = [(0.5 + 0.28 * np.cos(t), 0.55 + 0.32 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
         _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
         _wait(lambda: state("window.shapefam.state.suggestions.length") == 3, what="suggestions")
@@ -290,7 +290,5 @@ def test_match_my_lines_refines_where_a_refiner_ships(browser, tmp_path, artifac
         assert "refiner" in browser.find_element(By.ID, "cards-hint").text
         browser.save_screenshot(str(artifacts / "web_e2e_match_lines.png"))
         # no refiner ships for trees: no button
-        Select(browser.find_element(By.ID, "ruleset")).select_by_value("trees")
-        _wait(lambda: state("window.shapefam.state.detail && window.shapefam.state.detail.name") == "trees",
-              what="the trees rule set")
+        _choose_ruleset(browser, state, "trees")
         assert not browser.find_element(By.ID, "refine-lines").is_displayed()

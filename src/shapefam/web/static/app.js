@@ -166,22 +166,22 @@ async function suggestNow() {
   }
 }
 
-// "Fit to my drawing": the same suggestions, each fitted to the sketch and re-ranked (slow)
-async function fitNow() {
+// A slower second look at the same sketch (fit or refine): one request, its own button, status
+// and hint; a newer drawing or another rule set drops its answer
+async function correctNow({ button, request, busy, done, hint }) {
   if (!state.detail || !state.detail.has_model || sketch.isEmpty || state.inFlight) return;
-  if (state.detail.fit_recommended === false) return;
   scheduleSuggest.cancel();
   state.inFlight = true;
   const seq = ++state.seq;
   const ruleset = state.ruleset;
-  $('#fit').disabled = true;
-  setStatus('Fitting the suggestions to your drawing… (several seconds)', 'busy');
+  $(button).disabled = true;
+  setStatus(busy, 'busy');
   try {
-    const res = await api('/api/suggest', await suggestRequest(FIT_DRAWINGS));
+    const res = await api('/api/suggest', await request());
     if (seq === state.seq && ruleset === state.ruleset) {
-      $('#cards-hint').textContent = FIT_HINT;
+      $('#cards-hint').textContent = hint;
       applySuggestions(res.suggestions);
-      setStatus(`${res.suggestions.length} suggestions fitted to your drawing · ${(res.elapsed_ms / 1000).toFixed(1)} s`, 'ok');
+      setStatus(`${res.suggestions.length} suggestions ${done} · ${(res.elapsed_ms / 1000).toFixed(1)} s`, 'ok');
     }
   } catch (err) {
     setStatus(err.message, 'error');
@@ -192,29 +192,20 @@ async function fitNow() {
   }
 }
 
+// "Fit to my drawing": the same suggestions, each fitted to the sketch and re-ranked (slow)
+function fitNow() {
+  if (!state.detail || state.detail.fit_recommended === false) return;
+  return correctNow({ button: '#fit', request: () => suggestRequest(FIT_DRAWINGS), hint: FIT_HINT,
+                      busy: 'Fitting the suggestions to your drawing… (several seconds)',
+                      done: 'fitted to your drawing' });
+}
+
 // "Match my lines": the same suggestions, their proportions corrected by the learned refiner
-async function refineNow() {
-  if (!state.detail || !state.detail.has_refiner || sketch.isEmpty || state.inFlight) return;
-  scheduleSuggest.cancel();
-  state.inFlight = true;
-  const seq = ++state.seq;
-  const ruleset = state.ruleset;
-  $('#refine-lines').disabled = true;
-  setStatus('Matching the suggestions to your lines…', 'busy');
-  try {
-    const res = await api('/api/suggest', await suggestRequest(0, REFINE_STEPS));
-    if (seq === state.seq && ruleset === state.ruleset) {
-      $('#cards-hint').textContent = REFINE_HINT;
-      applySuggestions(res.suggestions);
-      setStatus(`${res.suggestions.length} suggestions matched to your lines · ${(res.elapsed_ms / 1000).toFixed(1)} s`, 'ok');
-    }
-  } catch (err) {
-    setStatus(err.message, 'error');
-  } finally {
-    state.inFlight = false;
-    renderCards();
-    if (state.pending) { state.pending = false; suggestNow(); }
-  }
+function refineNow() {
+  if (!state.detail || !state.detail.has_refiner) return;
+  return correctNow({ button: '#refine-lines', request: () => suggestRequest(0, REFINE_STEPS),
+                      hint: REFINE_HINT, busy: 'Matching the suggestions to your lines…',
+                      done: 'matched to your lines' });
 }
 
 function applySuggestions(list) {
