@@ -412,9 +412,11 @@ class Refiner:
         sketch by chamfer distance; 0 when there is one."""
         from shapefam.sketch2pm.agreement import chamfer_distance
 
-        params = self.ruleset.space.denormalize(np.clip(x, 0.0, 1.0), disc)
         if self.ruleset.dimension == 2:
             return 0
+        if views is not None and len(views) == 1:  # nothing to choose: no drawing needed
+            return int(views[0])
+        params = self.ruleset.space.denormalize(np.clip(x, 0.0, 1.0), disc)
         drawings = self.drawer.draw(params, views=views)
         if len(drawings) == 1:
             return 0 if views is None else views[0]
