@@ -7,6 +7,8 @@ Needs Debian's ``chromium`` and ``chromium-driver`` packages and the ``selenium`
 """
 from __future__ import annotations
 
+import contextlib
+
 import io
 import json
 import shutil
@@ -236,6 +238,22 @@ def test_draw_suggest_view_refine_download(browser, tmp_path, artifacts):
     (artifacts / "web_e2e_models.json").write_text(json.dumps(kinds, indent=1))
 
 
+@contextlib.contextmanager
+def _page(browser, tmp_path, ruleset):
+    """The page served with the shipped (or untrained) models, showing ``ruleset``; yields a
+    function evaluating a JavaScript expression in it."""
+    from shapefam.web.app import create_app
+    from shapefam.web.server import BackgroundServer
+
+    suggesters, _ = _suggesters(tmp_path)
+    state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
+    with BackgroundServer(create_app(suggesters)) as srv:
+        browser.get(srv.url + "/")
+        _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
+        _choose_ruleset(browser, state, ruleset)
+        yield state
+
+
 def _choose_ruleset(browser, state, name):
     from selenium.webdriver.support.ui import Select
 
@@ -245,15 +263,7 @@ def _choose_ruleset(browser, state, name):
 
 
 def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artifacts):
-    from shapefam.web.app import create_app
-    from shapefam.web.server import BackgroundServer
-
-    suggesters, _ = _suggesters(tmp_path)
-    state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
-    with BackgroundServer(create_app(suggesters)) as srv:
-        browser.get(srv.url + "/")
-        _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
-        _choose_ruleset(browser, state, "jewelry")
+    with _page(browser, tmp_path, "jewelry") as state:
         ring = [(0.5 + 0.3 * np.cos(t), 0.5 + 0.3 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
         _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
         _wait(lambda: len(browser.find_elements(By.CSS_SELECTOR, "#sliders .slider")) > 0, what="sliders")
@@ -265,15 +275,7 @@ def test_sliders_mark_parameters_the_sketch_cannot_show(browser, tmp_path, artif
 
 
 def test_match_my_lines_refines_where_a_refiner_ships(browser, tmp_path, artifacts):
-    from shapefam.web.app import create_app
-    from shapefam.web.server import BackgroundServer
-
-    suggesters, _ = _suggesters(tmp_path)
-    state = lambda expr: browser.execute_script(f"return window.shapefam && ({expr});")  # noqa: E731
-    with BackgroundServer(create_app(suggesters)) as srv:
-        browser.get(srv.url + "/")
-        _wait(lambda: state("window.shapefam.state.detail !== null"), what="the rule sets to load")
-        _choose_ruleset(browser, state, "jewelry")
+    with _page(browser, tmp_path, "jewelry") as state:
         ring = [(0.5 + 0.28 * np.cos(t), 0.55 + 0.32 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 24)]
         _draw(browser, browser.find_element(By.ID, "sketch"), ring, interaction.POINTER_MOUSE)
         _wait(lambda: state("window.shapefam.state.suggestions.length") == 3, what="suggestions")
