@@ -312,6 +312,7 @@ class Suggester:
         self.threads = threads
         self.model_path: Path | None = None
         self._table = valid_combination_table(ruleset)
+        self._refiners: dict[str, object] = {}  # path -> loaded refiner (the web app asks often)
 
     @classmethod
     def load(cls, ruleset: str, model_path: str | os.PathLike | None = None, *,
@@ -511,7 +512,13 @@ class Suggester:
             return suggestions
         if refiner is None:
             refiner = shipped_refiner(self.ruleset.name)
-        net = refiner if isinstance(refiner, RefinerNet) else load_refiner(refiner)
+        if isinstance(refiner, RefinerNet):
+            net = refiner
+        else:
+            key = str(Path(refiner).resolve())
+            if key not in self._refiners:
+                self._refiners[key] = load_refiner(refiner)
+            net = self._refiners[key]
         if net.spec.ruleset != self.ruleset.name:
             raise InputError(f"the refiner is for rule set {net.spec.ruleset!r}, not "
                              f"{self.ruleset.name!r}", field="refiner")
