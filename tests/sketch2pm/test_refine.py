@@ -110,6 +110,12 @@ def test_pairs_train_resume_and_refine(pendants, tmp_path):
     train_refiner(pairs_dir, pendants / "train", run, image_size=64, epochs=2, batch_size=4,
                   val_every=3, threads=1, progress=None)
     assert [h["epoch"] for h in json.loads((run / "metrics.json").read_text())] == [1, 2]
+    # the interrupted run ends where an uninterrupted one does (shuffles and augmentation alike)
+    whole = tmp_path / "whole"
+    train_refiner(pairs_dir, pendants / "train", whole, image_size=64, epochs=2, batch_size=4,
+                  val_every=3, threads=1, progress=None)
+    resumed, straight = (load_refiner(r / "last.pt").state_dict() for r in (run, whole))
+    assert all(torch.allclose(resumed[k], straight[k], atol=1e-6) for k in straight)
 
     net = load_refiner(run / "best.pt")
     assert net.spec.ruleset == "jewelry" and net.spec.draw_size == 64

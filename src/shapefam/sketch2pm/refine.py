@@ -323,8 +323,7 @@ def train_refiner(pairs_dir, source, out, *, init_from=None, image_size: int = 1
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["schedule"])
         history, start_epoch, best = ck["history"], ck["epoch"] + 1, ck["best"]
-    gen = torch.Generator().manual_seed(seed)
-    aug_gen = torch.Generator().manual_seed(seed + 1)
+    gen, aug_gen = torch.Generator(), torch.Generator()
     cont, mask = labels["continuous"], labels["mask"]
 
     def batch(ix, train=False):
@@ -336,8 +335,9 @@ def train_refiner(pairs_dir, source, out, *, init_from=None, image_size: int = 1
         return x, start, torch.from_numpy(cont[r]), torch.from_numpy(mask[r])
 
     for epoch in range(start_epoch, epochs):
-        for _ in range(epoch):           # the same shuffles on a resumed run
-            torch.randperm(len(tr), generator=gen)
+        # seeded per epoch, so a resumed run shuffles and augments as an uninterrupted one
+        gen.manual_seed(seed * 1000 + epoch)
+        aug_gen.manual_seed(seed * 1000 + epoch + 500)
         order = tr[torch.randperm(len(tr), generator=gen).numpy()]
         net.train()
         t0, total = time.time(), 0.0
