@@ -32,6 +32,7 @@ def run(args) -> dict:
 
     from shapefam.procedural import get_ruleset
     from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.fit import sketch_views
     from shapefam.sketch2pm.refine import Refiner, load_refiner, row_view
     from shapefam.sketch2pm.suggest import Suggester
 
@@ -53,8 +54,12 @@ def run(args) -> dict:
     seconds_network = (time.time() - t0) / len(idx)
     start = np.stack([s.continuous_normalized for s in firsts])
     disc = [s.discrete for s in firsts]
-    views = [row_view(ds.provenance(int(i))["variant"]) for i in idx]
     t0 = time.time()
+    # the view each estimate is drawn in is picked from the sketch, as Suggester.refine does
+    # (the row's own camera is ground truth; it is only counted, beside the pick)
+    views = [refiner.closest_view(b["images"][i], start[i], disc[i], sketch_views(rs))
+             for i in range(len(idx))]
+    row_views = [row_view(ds.provenance(int(i))["variant"]) for i in idx]
     steps = [[] for _ in range(args.steps + 1)]
     for j in range(0, len(idx), 32):
         sl = slice(j, j + 32)
@@ -83,6 +88,7 @@ def run(args) -> dict:
     return {"ruleset": rs.name, "data": str(args.data), "sketches": int(len(idx)),
             "refiner": str(args.refiner), "model": str(args.model or "shipped"),
             "steps": per_step, "per_parameter": per_param, "top1": float(right.mean()),
+            "view_as_drawn": float(np.mean([v == r for v, r in zip(views, row_views)])),
             "seconds_per_sketch_network": seconds_network,
             "seconds_per_sketch_refine": seconds_refine, "refine_steps": args.steps,
             "command": " ".join(sys.argv)}
@@ -123,7 +129,9 @@ def markdown(results: dict) -> str:
         lines += [f"## {name}", "", f"{r['sketches']} sketches of `{r['data']}`, refiner "
                   f"`{r['refiner']}`, network {r['model']} (top-1 {r['top1']:.1%}); "
                   f"{r['seconds_per_sketch_refine']:.2f} s per sketch for {r['refine_steps']} "
-                  f"steps (the network: {1000 * r['seconds_per_sketch_network']:.1f} ms).", "",
+                  f"steps (the network: {1000 * r['seconds_per_sketch_network']:.1f} ms)"
+                  + (f"; the view picked from the sketch is the one it was drawn in for "
+                     f"{r['view_as_drawn']:.1%}" if "view_as_drawn" in r else "") + ".", "",
                   "| step | regression error | visible | top-1 right |", "|---|---|---|---|"]
         for s in r["steps"]:
             lines.append(f"| {s['step']} | {s['regression_error']:.2%} | "

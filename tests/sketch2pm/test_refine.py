@@ -196,3 +196,18 @@ def test_train_refiner_command_draws_pairs_then_trains(pendants, tmp_path, capsy
     assert printed["checkpoint"] == str(out / "best.pt") and printed["epoch"] == 1
     assert len(read_pairs(out / "pairs")["row"]) == len(SketchDataset(pendants / "train"))
     assert load_refiner(out / "best.pt").spec.image_size == 64
+
+
+def test_refine_benchmark_reports_each_step_and_the_picked_view(pendants, tiny_refiner):
+    import argparse
+
+    from benchmark_scripts import load_benchmark
+
+    bench = load_benchmark("sketch2pm_refine")
+    args = argparse.Namespace(ruleset="jewelry", refiner=str(tiny_refiner), data=str(pendants / "train"),
+                              model=None, limit=4, steps=2, threads=1, name="t", picture=False)
+    r = bench.run(args)
+    assert r["sketches"] == 4 and [s["step"] for s in r["steps"]] == [0, 1, 2]
+    assert all(0.0 <= s["regression_error"] <= 1.0 for s in r["steps"])
+    assert r["view_as_drawn"] == 1.0  # jewelry is drawn and compared from the front only
+    assert "| 2 |" in bench.markdown({"t": r}) and "drawn in for 100.0%" in bench.markdown({"t": r})
