@@ -211,3 +211,21 @@ def test_refine_benchmark_reports_each_step_and_the_picked_view(pendants, tiny_r
     assert all(0.0 <= s["regression_error"] <= 1.0 for s in r["steps"])
     assert r["view_as_drawn"] == 1.0  # jewelry is drawn and compared from the front only
     assert "| 2 |" in bench.markdown({"t": r}) and "drawn in for 100.0%" in bench.markdown({"t": r})
+
+
+def test_closest_view_finds_the_view_a_handled_container_was_drawn_in():
+    from shapefam.sketch2pm.fit import SketchDrawer
+
+    rs = get_ruleset("containers")
+    params = rs.space.validate({**rs.sample(3, {"type": "jar-solid-pedestal"}), "handle_count": 1,
+                                "handle_size": 0.2})
+    assert len(rs.canonical_views(params)) == 3
+    net = RefinerNet(RefinerSpec(ruleset="containers", num_continuous=rs.space.num_continuous,
+                                 image_size=64, draw_size=96))
+    refiner = Refiner(rs, net)
+    drawings = SketchDrawer(rs, 96).draw(params)
+    x = rs.space.normalize(params)
+    disc = {"type": "jar-solid-pedestal"}
+    for view in (0, 2):
+        assert refiner.closest_view(drawings[view], x, disc) == view
+    assert refiner.closest_view(drawings[2], x, disc, views=[1]) == 1  # one allowed: no choice
