@@ -76,3 +76,14 @@ def test_shipped_refiners_load_and_keep_suggestions_valid():
             assert refined[0].discrete == first[0].discrete
             assert s.ruleset.space.validate(refined[0].params) == refined[0].params
             assert len(s.build(refined[0]).mesh.faces) > 0
+
+
+def test_a_rule_set_without_a_shipped_refiner_says_which_have_one():
+    from shapefam.errors import InputError
+    from shapefam.sketch2pm.refine import shipped_refiner
+
+    shipped = sorted(p.parent.name for p in MODELS_DIR.glob("*/refiner.pt"))
+    missing = [r for r in ("containers", "jewelry", "trees") if r not in shipped]
+    for ruleset in missing:
+        with pytest.raises(InputError, match=f"shipped for: {', '.join(shipped)}"):
+            shipped_refiner(ruleset)

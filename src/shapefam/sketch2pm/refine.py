@@ -115,8 +115,10 @@ def shipped_refiner(ruleset: str) -> Path:
     models = shipped_models()
     path = models[ruleset].parent / "refiner.pt" if ruleset in models else None
     if path is None or not path.exists():
-        raise InputError(f"no shipped refiner for rule set {ruleset!r}; pass a refiner "
-                         "checkpoint (shapefam train refiner)", field="refiner")
+        have = sorted(r for r, m in models.items() if (m.parent / "refiner.pt").exists())
+        raise InputError(f"no shipped refiner for rule set {ruleset!r} (shipped for: "
+                         f"{', '.join(have) or 'none'}); pass a refiner checkpoint "
+                         "(shapefam train refiner)", field="refiner")
     return path
 
 
