@@ -31,8 +31,11 @@ def test_perturb_moves_only_applicable_parameters_and_stays_in_range():
 
 
 def test_row_view_reads_the_camera_of_a_variant_name():
-    assert row_view("original-c2-v0") == 2
-    assert row_view("human-c0-v1") == 0
+    from shapefam.sketch.synthetic import VariantSpec
+
+    assert row_view(VariantSpec("original", 2, 1).name) == 1  # not the contraction
+    assert row_view(VariantSpec("half", 0, 2).name) == 2
+    assert row_view("original-c2-v0") == 0
     assert row_view("width2") == 0
 
 
@@ -229,3 +232,21 @@ def test_closest_view_finds_the_view_a_handled_container_was_drawn_in():
     for view in (0, 2):
         assert refiner.closest_view(drawings[view], x, disc) == view
     assert refiner.closest_view(drawings[2], x, disc, views=[1]) == 1  # one allowed: no choice
+
+
+def test_a_rows_parameters_drawn_in_its_view_give_back_its_sketch(tmp_path):
+    # what the refiner's pairs rest on: the estimate is drawn in the view the sketch was drawn in
+    from shapefam.sketch2pm.agreement import chamfer_distance
+    from shapefam.sketch2pm.fit import SketchDrawer
+
+    generate_datasets("containers", tmp_path, DatasetPlan(shapes=12, human_shapes=0, image_size=64),
+                      parts=("train",))
+    ds = SketchDataset(tmp_path / "train")
+    drawer = SketchDrawer(get_ruleset("containers"), ds.image_size)
+    views = []
+    for i in range(len(ds)):
+        prov = ds.provenance(i)
+        views.append(row_view(prov["variant"]))
+        redrawn = drawer.draw(prov["params"], views=[views[-1]])[0]
+        assert chamfer_distance(ds[i]["image"], redrawn) == 0.0, prov["variant"]
+    assert max(views) > 0  # some rows were drawn from the side

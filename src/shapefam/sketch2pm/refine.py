@@ -159,8 +159,9 @@ def perturb(c: np.ndarray, mask: np.ndarray, rng: np.random.Generator) -> np.nda
 
 
 def row_view(variant: str) -> int:
-    """The canonical view index of a dataset row (its variant names it as ``-cK-``)."""
-    m = re.search(r"-c(\d+)-", variant)
+    """The canonical view index of a dataset row (its variant names it as ``-vK``, after the
+    contraction ``-cK``: :class:`shapefam.sketch.synthetic.VariantSpec`)."""
+    m = re.search(r"-v(\d+)$", variant)
     return int(m.group(1)) if m else 0
 
 
