@@ -1,4 +1,4 @@
-"""What limits the sketch -> parameters accuracy? Thirteen measurements.
+"""What limits the sketch -> parameters accuracy? Fourteen measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
@@ -6,6 +6,7 @@
     python benchmarks/sketch2pm_diagnostics.py floor --ruleset jewelry   # what one drawing hides
     python benchmarks/sketch2pm_diagnostics.py floor --ruleset trees --slices scale   # ... its size
     python benchmarks/sketch2pm_diagnostics.py far-lookalikes   # alike drawings, parameters apart
+    python benchmarks/sketch2pm_diagnostics.py draw-distance --data W/R/test_a   # how near estimates draw
     python benchmarks/sketch2pm_diagnostics.py regression-views --ruleset R --data W/R/test_a
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
@@ -32,6 +33,10 @@
   looks for a drawing like the shape's. Per shape: how far the parameters are from the truth
   (mean over the applicable ones, normalized) and how many pixels of ink differ, at the start
   and at the end.
+* ``draw-distance``: on a test set, the chamfer distance between each sketch and the drawing
+  of the network's first suggestion (where its discrete values are right), beside drawings of
+  the true parameters moved in a random direction by given mean errors: what an estimate's
+  error costs in the drawing.
 * ``floor``: each sampled shape drawn again with one continuous parameter at a time moved over
   its range (``shapefam.sketch2pm.identifiability``); the interval of values around its own
   whose drawings match the shape's (identical pixels, or at most t pixels of differing ink)
@@ -321,6 +326,60 @@ def _far_lookalike(job):
             "error_start": float(np.abs(x0 - x)[m].mean()), "error_end": float(np.abs(r.normalized - x)[m].mean()),
             "ink_start": differing_ink(own, start), "ink_end": differing_ink(own, end),
             "ink_own": int((own < 128).sum()), "seconds": round(time.time() - t0, 1)}
+
+
+def moved_by(true: np.ndarray, mask: np.ndarray, level: float, direction: np.ndarray) -> np.ndarray:
+    """``true`` moved along ``direction`` so that the mean |move| over the applicable parameters
+    is ``level`` (normalized units), clipped to [0, 1]; the others kept."""
+    d = direction / max(np.abs(direction[mask]).mean(), 1e-12) * level
+    return np.where(mask, np.clip(true + d, 0.0, 1.0), true)
+
+
+def cmd_draw_distance(args) -> dict:
+    """How near the network's estimates draw to the sketch, beside the true parameters moved at
+    random by given mean errors: the chamfer distance that an estimate's error buys."""
+    import torch
+
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.agreement import chamfer_distance
+    from shapefam.sketch2pm.fit import SketchDrawer
+    from shapefam.sketch2pm.refine import row_view
+    from shapefam.sketch2pm.suggest import Suggester
+
+    torch.set_num_threads(args.threads)
+    ds = SketchDataset(args.data, verify=False)
+    rs = get_ruleset(ds.ruleset)
+    rows = np.arange(min(args.limit, len(ds)))
+    b = ds.batch(rows)
+    firsts = [s[0] for s in Suggester.load(ds.ruleset, args.model).suggest_prepared(b["images"], k=1)]
+    drawer = SketchDrawer(rs, ds.image_size)
+    rng = np.random.default_rng(args.seed)
+    true, mask = b["continuous"].astype(np.float64), b["mask"].astype(bool)
+    keys = ["true"] + [f"moved {lv:g}" for lv in args.levels] + ["network"]
+    dist = {k: [] for k in keys}
+    err = {k: [] for k in keys}
+    for i, r in enumerate(rows):
+        prov = ds.provenance(int(r))
+        disc = {q.name: prov["params"][q.name] for q in rs.space.discrete}
+        if firsts[i].discrete != disc:   # the network's estimate counts where its class is right
+            continue
+        direction = rng.normal(size=true.shape[1])
+        ests = [true[i]] + [moved_by(true[i], mask[i], lv, direction) for lv in args.levels]
+        ests.append(firsts[i].continuous_normalized)
+        for k, x in zip(keys, ests):
+            img = drawer.draw(rs.space.denormalize(np.clip(x, 0.0, 1.0), disc),
+                              views=[row_view(prov["variant"])])[0]
+            if img is None:
+                img = np.full_like(b["images"][i], 255)
+            dist[k].append(chamfer_distance(b["images"][i], img))
+            err[k].append(float(np.abs(x - true[i])[mask[i]].mean()))
+    out = {k: {"error": float(np.mean(err[k])), "chamfer_median": float(np.median(dist[k])),
+               "chamfer_mean": float(np.mean(dist[k]))} for k in keys}
+    print(json.dumps(out, indent=1))
+    return {"ruleset": ds.ruleset, "data": str(args.data), "model": str(args.model or "shipped"),
+            "sketches": int(len(rows)), "compared": len(dist["true"]), "size": int(ds.image_size),
+            "seed": args.seed, "rows": out}
 
 
 def cmd_far_lookalikes(args) -> dict:
@@ -870,6 +929,21 @@ def markdown(res: dict) -> str:
                   f"| parameter | shapes | {head} | shipped network, test (a) |",
                   "|---|---|" + "---|" * len(ts) + "---|"]
         lines += _floor_rows(d, d["applies"])
+    for r, d in res.get("draw_distance", {}).items():
+        lines += [f"## How near an estimate draws: {r} (`draw-distance`)", "",
+                  f"The first {d['sketches']} sketches of `{d['data']}` ({d['size']} px), the "
+                  f"{d['compared']} whose discrete values network {d['model']} read right; each "
+                  "estimate drawn in the view the sketch was drawn in and compared with the sketch "
+                  "by chamfer distance (units of the side; px at that size beside it). 'moved L': "
+                  "the true parameters moved in a random direction (one per sketch) by a mean "
+                  "|error| of L over the applicable ones, clipped to the ranges; 'true': the true "
+                  "parameters drawn again.", "",
+                  "| estimate | mean abs error | chamfer median | chamfer mean |", "|---|---|---|---|"]
+        for k, v in d["rows"].items():
+            lines.append(f"| {k} | {_pct(v['error'])} | {v['chamfer_median']:.4f} "
+                         f"({v['chamfer_median'] * d['size']:.2f} px) | {v['chamfer_mean']:.4f} "
+                         f"({v['chamfer_mean'] * d['size']:.2f} px) |")
+        lines.append("")
     for r, d in res.get("far_lookalikes", {}).items():
         lines += [f"## Alike drawings, parameters apart: {r} (`far-lookalikes`)", "",
                   f"{d['shapes']} sampled shapes (seed {d['seed']}), each drawn as the training "
@@ -1129,6 +1203,16 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--name", help="entry name (default: the rule set)")
     p.set_defaults(func=cmd_far_lookalikes, key="far_lookalikes")
+    p = sub.add_parser("draw-distance", help="how near the network's estimates draw to the sketch")
+    p.add_argument("--data", required=True, help="a dataset folder, e.g. WORK/R/test_a")
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--limit", type=int, default=200)
+    p.add_argument("--levels", type=float, nargs="+", default=[0.015, 0.05, 0.13],
+                   help="mean errors the true parameters are moved by (normalized units)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_draw_distance, key="draw_distance", ruleset=None)
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -1139,7 +1223,9 @@ def main(argv=None) -> None:
         args.size = Suggester.load(args.ruleset).predictor.spec.image_size
     result = args.func(args)
     results = _load()  # read after the (long) measurement: another run may have saved meanwhile
-    if args.key in ("floor", "far_lookalikes", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
+    if args.key == "draw_distance" and args.ruleset is None:
+        args.ruleset = result["ruleset"]
+    if args.key in ("floor", "far_lookalikes", "draw_distance", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
                     "backends"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:

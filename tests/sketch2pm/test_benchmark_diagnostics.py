@@ -249,3 +249,19 @@ def test_the_scale_floor_section_lists_only_the_lengths(bench):
     d.update(minutes=0.1, ruleset_version="7", shipped_error={"height": 0.2})
     text = bench.markdown({"floor": {"trees_scale": d}})
     assert "the scale, trees_scale" in text and "| height | 1 |" in text and "| branch_angle |" not in text
+
+
+def test_draw_distance_redraws_the_truth_exactly_and_moves_it_by_each_level(bench, tmp_path):
+    from shapefam.sketch2pm.evaluate import DatasetPlan, generate_datasets
+
+    generate_datasets("jewelry", tmp_path, DatasetPlan(shapes=10, human_shapes=0, image_size=128,
+                                                       front_view_only=True), parts=("train",))
+    res = bench.cmd_draw_distance(argparse.Namespace(data=str(tmp_path / "train"), model=None,
+                                                     limit=8, levels=[0.02, 0.1], threads=1, seed=0))
+    rows = res["rows"]
+    assert list(rows) == ["true", "moved 0.02", "moved 0.1", "network"] and res["compared"] > 0
+    assert rows["true"]["error"] == 0.0 and rows["true"]["chamfer_mean"] == 0.0
+    assert 0.0 < rows["moved 0.02"]["error"] <= 0.02 + 1e-9 < rows["moved 0.1"]["error"] <= 0.1 + 1e-9
+    assert rows["moved 0.1"]["chamfer_mean"] > 0.0
+    text = bench.markdown({"draw_distance": {"jewelry": res}})
+    assert "How near an estimate draws: jewelry" in text and "| moved 0.1 |" in text
