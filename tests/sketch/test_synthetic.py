@@ -247,3 +247,13 @@ def test_removed_halves_are_whole_components(name):
         assert len(sub.faces) == len(keep) < len(shape.mesh.faces)
         checked += 1
     assert checked >= 3
+
+
+def test_a_variant_name_reads_back_to_its_spec():
+    from shapefam.errors import InputError
+    from shapefam.sketch.synthetic import VariantSpec
+
+    for spec in (VariantSpec("original", 0, 2), VariantSpec("half", 3, 0)):
+        assert VariantSpec.from_name(spec.name) == spec
+    with pytest.raises(InputError, match="variant name"):
+        VariantSpec.from_name("width2")

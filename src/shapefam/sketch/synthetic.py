@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from typing import Mapping
 
@@ -173,6 +174,14 @@ class VariantSpec:
     @property
     def name(self) -> str:
         return f"{self.base}-c{self.contraction}-v{self.view}"
+
+    @classmethod
+    def from_name(cls, name: str) -> "VariantSpec":
+        """Inverse of :attr:`name`; InputError for a name of another form."""
+        m = re.fullmatch(r"(.+)-c(\d+)-v(\d+)", name)
+        if m is None:
+            raise InputError(f"not a variant name (BASE-cK-vK): {name!r}", field="variant")
+        return cls(m.group(1), int(m.group(2)), int(m.group(3)))
 
 
 @dataclass

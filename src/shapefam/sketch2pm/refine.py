@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import re
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -159,10 +158,14 @@ def perturb(c: np.ndarray, mask: np.ndarray, rng: np.random.Generator) -> np.nda
 
 
 def row_view(variant: str) -> int:
-    """The canonical view index of a dataset row (its variant names it as ``-vK``, after the
-    contraction ``-cK``: :class:`shapefam.sketch.synthetic.VariantSpec`)."""
-    m = re.search(r"-v(\d+)$", variant)
-    return int(m.group(1)) if m else 0
+    """The canonical view index of a dataset row, from its variant's name
+    (:meth:`shapefam.sketch.synthetic.VariantSpec.from_name`); 0 for a name of another form."""
+    from shapefam.sketch.synthetic import VariantSpec
+
+    try:
+        return VariantSpec.from_name(variant).view
+    except InputError:
+        return 0
 
 
 def _pairs_chunk(args) -> str:
