@@ -8,7 +8,7 @@ from shapefam.errors import InputError
 from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
 from shapefam.sketch2pm.config import TrainConfig
 from shapefam.sketch2pm.networks import ClassifierEnsemble, discrete_probabilities
-from shapefam.sketch2pm.suggest import ensemble_checkpoint, load_network
+from shapefam.sketch2pm.suggest import ensemble_checkpoint, ensemble_member, load_network
 from shapefam.sketch2pm.train import train
 
 TINY = dict(ruleset="toy", hidden=(16,), batch_size=16, num_threads=1, epochs=1)
@@ -66,8 +66,20 @@ def test_bad_members_are_named(two_runs, tmp_path):
 def test_an_ensemble_cannot_start_a_training_run(two_runs, toy_data, tmp_path):
     path = ensemble_checkpoint(list(two_runs), tmp_path / "ens.pt")
     cfg = TrainConfig.fast(image_size=40, init_checkpoint=str(path), **TINY)
-    with pytest.raises(InputError, match="ensemble cannot start a run"):
+    with pytest.raises(InputError, match="ensemble cannot start a run.*ensemble_member"):
         train(cfg, toy_data, tmp_path / "from_ensemble")
+    # its first member can: the network whose regression branch the ensemble reads
+    first = ensemble_member(path, 0, tmp_path / "member0.pt")
+    x = torch.rand(2, 1, 40, 40)
+    with torch.no_grad():
+        assert torch.equal(load_network(first)(x).continuous, load_network(path)(x).continuous)
+    run = train(cfg.with_changes(init_checkpoint=str(first), phases=("regression",),
+                                 regression_start="checkpoint"), toy_data, tmp_path / "from_member")
+    assert [e["phase"] for e in run.epochs] == ["regression"]
+    with pytest.raises(InputError, match="no member 2"):
+        ensemble_member(path, 2, tmp_path / "none.pt")
+    with pytest.raises(InputError, match="not an ensemble"):
+        ensemble_member(two_runs[0], 0, tmp_path / "plain.pt")
 
 
 def test_an_ensemble_member_contributes_each_of_its_networks(two_runs, tmp_path):

@@ -117,6 +117,30 @@ def test_regression_only_retrain_keeps_the_classifier(toy_data, tmp_path):
     assert TrainConfig.from_dict(json.loads((tmp_path / "again" / "config.json").read_text())) == cfg
 
 
+def test_regression_can_go_on_from_the_checkpoints_own_regression_branch(toy_data, tmp_path):
+    first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
+    start = dict(load(first.best_checkpoint).regression_trunk.named_parameters())
+
+    def moved(out, **changes) -> float:
+        """Largest change of a regression weight from the checkpoint's, after one epoch at a
+        vanishing step rate (so the weights stay where the phase started)."""
+        cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),
+                               phases=("regression",), lr_regression=1e-9, schedule="constant",
+                               **TINY).with_changes(**changes)
+        trunk = train(cfg, toy_data, tmp_path / out).model.regression_trunk
+        return max(float((p - start[k]).abs().max()) for k, p in trunk.named_parameters())
+
+    assert moved("on", regression_start="checkpoint") < 1e-6
+    assert moved("again") > 1e-3  # the default starts again from the classifier's weights
+    with pytest.raises(InputError, match="regression_start"):
+        TrainConfig.fast(regression_start="mine")
+    with pytest.raises(InputError, match="init_checkpoint"):
+        TrainConfig.fast(regression_start="checkpoint", phases=("classification", "regression"))
+    # going on from its regression branch keeps that branch's layers
+    with pytest.raises(InputError, match="regression_pool"):
+        moved("grid", regression_start="checkpoint", regression_pool=3)
+
+
 def test_regression_retrain_may_change_the_regression_grid(toy_data, tmp_path):
     first = train(TrainConfig.fast(epochs=1, **TINY), toy_data, tmp_path / "first")
     cfg = TrainConfig.fast(epochs=1, init_checkpoint=str(first.best_checkpoint),

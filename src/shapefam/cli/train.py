@@ -51,6 +51,10 @@ def register(subparsers) -> None:
                    help="start from a trained network (a run's best.pt or a shipped model.pt)")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression", "joint"),
                    help="train only these phases (e.g. --phases regression with --init-from)")
+    p.add_argument("--regression-start", choices=("classifier", "checkpoint"),
+                   help="where the regression phase starts: the trained classifier (the "
+                        "thesis's order, default) or the --init-from network's own regression "
+                        "branch (to fine-tune it further)")
     p.add_argument("--val-fraction", type=float, help="share of the shapes held out for validation")
     p.add_argument("--patience", type=int)
     p.add_argument("--select-classification-by", choices=("loss", "top1"),
@@ -126,6 +130,7 @@ def run_sketch2pm(args) -> int:
                        ("regression_pool", args.regression_pool),
                        ("classification_pool", args.classification_pool),
                        ("init_checkpoint", args.init_from),
+                       ("regression_start", args.regression_start),
                        ("phases", tuple(args.phases) if args.phases else None)):
         if value is not None:
             overrides[key] = value

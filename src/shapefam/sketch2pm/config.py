@@ -10,6 +10,7 @@ from shapefam.sketch2pm.augment import AugmentConfig
 PRETRAIN_CHOICES = ("none", "imagenet", "tu-berlin")
 PHASE_CHOICES = ("classification", "regression", "joint")
 SELECT_CHOICES = ("loss", "top1")
+REGRESSION_STARTS = ("classifier", "checkpoint")
 
 
 def _is_grid(value) -> bool:
@@ -29,7 +30,10 @@ class TrainConfig:
     batch 64) and :meth:`fast` for AdamW with a one-cycle schedule.
 
     ``init_checkpoint`` with ``phases=("regression",)`` retrains only the regression branch of a
-    trained two-branch network (its classification branch is kept as it is).
+    trained two-branch network (its classification branch is kept as it is). The regression
+    phase starts from the classifier's weights (the thesis's order) unless ``regression_start``
+    is "checkpoint": then it goes on from the checkpoint's own regression branch (fine-tuning
+    a trained regressor further instead of training it again).
     """
 
     ruleset: str = ""                    # checked against the dataset's manifest when set
@@ -63,6 +67,7 @@ class TrainConfig:
     seed: int = 0
     init_checkpoint: str | None = None   # start from these weights (a run's best.pt or a shipped model)
     phases: tuple[str, ...] | None = None  # None: every phase of the architecture
+    regression_start: str = "classifier"  # "classifier" | "checkpoint" (its regression branch)
     augment: bool = False
     # stochastic weight averaging (shapefam.sketch2pm.averaging): every ``average_every`` steps
     # from epoch ``average_start`` of each phase (0: the first) the weights join a running mean,
@@ -96,6 +101,11 @@ class TrainConfig:
             (self.phases is None or "classification" in self.phases or bool(self.init_checkpoint),
              "init_checkpoint", "set when the classification phase is skipped (the regression "
              "branch starts from a trained classifier)"),
+            (self.regression_start in REGRESSION_STARTS, "regression_start",
+             f"one of {REGRESSION_STARTS}"),
+            (self.regression_start != "checkpoint" or bool(self.init_checkpoint),
+             "init_checkpoint", "set when regression_start is 'checkpoint' (the regression "
+             "branch goes on from that checkpoint's)"),
             (self.image_size is None or self.image_size >= 32, "image_size", ">= 32"),
             (self.regression_image_size is None or self.regression_image_size >= 32,
              "regression_image_size", "None or >= 32"),

@@ -200,6 +200,26 @@ def ensemble_checkpoint(members: list, dst: str | os.PathLike) -> Path:
     return ensemble
 
 
+def ensemble_member(src: str | os.PathLike, index: int, dst: str | os.PathLike) -> Path:
+    """Write network ``index`` of an ensemble file as a checkpoint of its own (compressed, as
+    the ensemble holds it), e.g. to start a training run from it: member 0 is the one whose
+    regression branch the ensemble reads."""
+    from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
+
+    ck = load_checkpoint(src)
+    if ck.get("kind") != ENSEMBLE_KIND:
+        raise InputError("not an ensemble checkpoint", path=src)
+    members = ck.get("members", [])
+    if not 0 <= index < len(members):
+        raise InputError(f"the ensemble has {len(members)} members, no member {index}",
+                         path=src, field="index")
+    out = dict(members[index])
+    # a member keeps what it was trained for, which the ensemble file holds once
+    for key in ("ruleset", "ruleset_version", "space"):
+        out.setdefault(key, ck.get(key))
+    return save_checkpoint(dst, out)
+
+
 def _ensemble_from(ck: dict, path):
     from shapefam.sketch2pm.networks import ClassifierEnsemble
 

@@ -199,7 +199,9 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
 
     init = load_network(config.init_checkpoint)
     if not isinstance(init, (TwoBranchNet, SharedTrunkNet)):  # an ensemble's weights are its members'
-        raise InputError("an ensemble cannot start a run; start from one of its members",
+        raise InputError("an ensemble cannot start a run; start from one of its members "
+                         "(written out by shapefam.sketch2pm.suggest.ensemble_member(PATH, 0, "
+                         "DST): member 0 holds the regression branch)",
                          path=config.init_checkpoint, field="init_checkpoint")
     theirs = init.meta["spec"].to_dict()
     mine = spec.to_dict()
@@ -209,6 +211,8 @@ def apply_init_checkpoint(model: nn.Module, spec: ModelSpec, config: TrainConfig
     retrained = _phases(model, config)
     for phase in retrained:
         free.add(f"{phase}_pool")
+    if config.regression_start == "checkpoint":  # its regression weights are kept: same layers
+        free.discard("regression_pool")
     differ = sorted(k for k in mine if k not in free and mine[k] != theirs.get(k))
     their_spec = init.meta["spec"]
     for branch in _kept_branches(model, retrained):
@@ -412,7 +416,7 @@ def _train_loop(config, spec, ds, train_ds, val_ds, out_dir, last_path, best_pat
         branches, monitor = PHASES[phase]
         if phase == "classification" and config.select_classification_by == "top1":
             monitor = "val_top1"
-        if phase == "regression" and state["epoch"] == 0:
+        if phase == "regression" and state["epoch"] == 0 and config.regression_start == "classifier":
             model.init_regression_from_classification()
         branch = "classification" if phase == "classification" else "regression"
         lr = config.lr_classification if phase == "classification" else config.lr_regression
