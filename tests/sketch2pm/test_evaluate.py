@@ -158,3 +158,37 @@ def test_regression_error_over_visible_parameters_leaves_out_the_hidden_ones():
     # every parameter visible: no second figure
     assert "regression_error_visible" not in evaluate_predictions(combos, pred, rows,
                                                                   visible=np.ones(3, bool))
+
+
+def test_grey_stroke_edges_are_recorded_and_read_back_by_the_network_trained_on_them(tmp_path):
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.refine import make_pairs
+    from shapefam.sketch2pm.train import train
+
+    plan = DatasetPlan(shapes=6, human_shapes=0, variants=1, image_size=48, shard_size=4,
+                       antialias=True, render_size=192)
+    generate_datasets("trees", tmp_path / "grey", plan, parts=("train",))
+    ds = SketchDataset(tmp_path / "grey" / "train")
+    assert ds.antialias and len(np.unique(ds[0]["image"])) > 2
+    binary = DatasetPlan(shapes=6, human_shapes=0, variants=1, image_size=48, shard_size=4,
+                         render_size=192)
+    generate_datasets("trees", tmp_path / "binary", binary, parts=("train",))
+    assert not SketchDataset(tmp_path / "binary" / "train").antialias
+    # the stored plan keeps a resumed build from mixing the two
+    with pytest.raises(InputError, match="antialias"):
+        generate_datasets("trees", tmp_path / "grey", binary, parts=("train",))
+    # resampling keeps the edges the rows were drawn with
+    small = SketchDataset(resample_dataset(tmp_path / "grey" / "train", tmp_path / "grey32", 32))
+    assert small.antialias and len(np.unique(small[0]["image"])) > 2
+    run = train(TrainConfig.fast(ruleset="trees", image_size=48, hidden=(8,), epochs=1,
+                                 batch_size=4, num_threads=1, val_fraction=0.0), ds.directory,
+                tmp_path / "run")
+    pred = SketchPredictor.load(run.best_checkpoint)
+    assert pred.meta["antialias"] is True
+    raw = read_provenance(ds)[0]
+    from shapefam.sketch2pm.suggest import line_drawing
+    drawing = line_drawing(get_ruleset("trees"), raw["params"], raw["seed"], None)
+    assert len(np.unique(pred.prepare(drawing))) > 2  # grey edges, as it learned from
+    with pytest.raises(InputError, match="binary strokes"):
+        make_pairs(ds.directory, tmp_path / "pairs", per_row=1, workers=1)

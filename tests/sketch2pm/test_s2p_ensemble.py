@@ -55,6 +55,12 @@ def test_bad_members_are_named(two_runs, tmp_path):
     with pytest.raises(InputError, match="another rule set") as err:
         ensemble_checkpoint([fine, tmp_path / "other.pt"], tmp_path / "mixed.pt")
     assert "other.pt" in str(err.value)
+    grey = load_checkpoint(coarse)
+    grey["antialias"] = True  # learned from grey stroke edges: reads another prepared drawing
+    save_checkpoint(tmp_path / "grey.pt", grey)
+    with pytest.raises(InputError, match="stroke edges") as err:
+        ensemble_checkpoint([fine, tmp_path / "grey.pt"], tmp_path / "edges.pt")
+    assert err.value.field == "antialias"
     with pytest.raises(InputError, match="at least two"):
         ClassifierEnsemble([load_network(fine)])
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")

@@ -112,3 +112,35 @@ def test_thinning_agrees_with_naive_where_ink_touches_the_border():
     m = cv2.dilate((rng.random((30, 36)) > 0.9).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     m[0, :] = m[:, -1] = True
     assert np.array_equal(zhang_suen_thin(m), naive_zhang_suen(m))
+
+
+def framed_line(x: int, side: int = 1024) -> np.ndarray:
+    """A square frame (which fixes the crop) with a vertical line at column ``x`` inside."""
+    img = np.full((side, side), 255, np.uint8)
+    cv2.rectangle(img, (40, 40), (side - 41, side - 41), 0, 6)
+    cv2.line(img, (x, 200), (x, side - 200), 0, 6)
+    return img
+
+
+def test_antialiased_strokes_keep_where_a_line_lies_below_a_pixel():
+    # at 64 px one output pixel is 14.9 input pixels: 5-pixel moves are a third of a pixel
+    sides = [preprocess_sketch(framed_line(x), 64, antialias=True) for x in (500, 505, 510)]
+    binary = [preprocess_sketch(framed_line(x), 64) for x in (500, 505, 510)]
+    a = sides[0]
+    assert a.shape == (64, 64) and a.dtype == np.uint8
+    assert len(np.unique(a)) > 8  # grey edges, not two levels
+    # the same ink as the binary strokes, give or take an edge
+    ink = lambda im: (255.0 - im.astype(float)).sum() / 255.0  # noqa: E731
+    assert abs(ink(a) - ink(binary[0])) < 0.15 * ink(binary[0])
+    # where the inner line lies, read from its grey levels, moves with it (1/3 px per step)
+    rows = slice(20, 44)
+
+    def centre(im):
+        w = 255.0 - im[rows, 10:54].astype(float)
+        return (w * np.arange(10, 54)).sum() / w.sum()
+
+    # (the skeleton is found at four times the output side, so to a quarter of a pixel)
+    c = [centre(im) for im in sides]
+    step = 5 * 64 * (1 - 2 * 0.08) / (1024 - 80)
+    assert np.all(np.diff(c) > 0.1) and abs(c[2] - c[0] - 2 * step) < 0.15, (c, step)
+    assert np.array_equal(preprocess_sketch(framed_line(500), 64, antialias=True), a)  # deterministic

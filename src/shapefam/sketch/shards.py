@@ -419,6 +419,13 @@ class SketchDataset:
     def space(self) -> dict:
         return self.manifest.get("space", {})
 
+    @property
+    def antialias(self) -> bool:
+        """Whether the images have grey stroke edges (``preprocess_sketch(antialias=True)``),
+        as the build plan in the manifest's metadata says; False where it says nothing."""
+        plan = self.manifest.get("metadata", {}).get("plan") or {}
+        return bool(plan.get("antialias", False))
+
     # -- access ------------------------------------------------------------------------------
 
     def __len__(self) -> int:

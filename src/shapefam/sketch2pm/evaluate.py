@@ -64,6 +64,7 @@ class DatasetPlan:
     front_view_only: bool = False  # draw 3D shapes from their first canonical view only
     crown_outline_p: float = 0.0   # 2D trees: share of drawings with closed crown outlines
     frond_outline_p: float = 0.0   # 2D palms: share of drawings with each frond outlined
+    antialias: bool = False        # grey stroke edges (preprocess_sketch(antialias=True))
 
     def __post_init__(self):
         if self.shapes < 0 or self.human_shapes < 0 or self.variants < 1 or self.image_size < 32:
@@ -236,7 +237,8 @@ def _generator(ruleset: str, plan: DatasetPlan, style: str):
     rs = get_ruleset(ruleset)
     if plan.front_view_only:
         rs = FrontView(rs)
-    size = min(2 * plan.image_size, plan.render_size)
+    # drawn at twice the stored side (four times where strokes keep their sub-pixel place)
+    size = min((4 if plan.antialias else 2) * plan.image_size, plan.render_size)
     if style == "human":
         cfg = SketchConfig(image_size=size, render_size=plan.render_size, line_width=1.8,
                            variants_per_shape=1, style_strength=plan.human_style,
@@ -267,7 +269,7 @@ def _shape_rows(rs, gen, seed: int, tilt: float | None, plan: DatasetPlan) -> li
         if tilt:
             img = perspective_tilt(img, tilt, rng)
         try:
-            img = preprocess_sketch(img, plan.image_size)
+            img = preprocess_sketch(img, plan.image_size, antialias=plan.antialias)
         except InputError:
             log.warning("%s seed %d: empty sketch skipped", rs.name, seed)
             continue
@@ -303,7 +305,8 @@ def resample_dataset(src: str | os.PathLike, dst: str | os.PathLike, size: int) 
             if row["shape_id"] in done:
                 continue
             p = {k: v for k, v in prov[i].items() if k not in ("shape_id", "variant")}
-            w.add(image=preprocess_sketch(row["image"], int(size)), continuous=row["continuous"],
+            w.add(image=preprocess_sketch(row["image"], int(size), antialias=ds.antialias),
+                  continuous=row["continuous"],
                   mask=row["mask"], discrete=row["discrete"], shape_id=row["shape_id"],
                   variant=row["variant"], provenance=p)
     return Path(dst)
@@ -400,6 +403,11 @@ def _main(argv=None) -> None:
     ap.add_argument("--tune-shapes", type=int, default=0,
                     help="shapes in the tuning set (--parts tune; seeds from 300000)")
     ap.add_argument("--front-view-only", action="store_true")
+    ap.add_argument("--antialias", action="store_true",
+                    help="grey stroke edges that keep where a line lies to a fraction of a pixel "
+                         "(draw with --render-size of at least four times --image-size)")
+    ap.add_argument("--render-size", type=int, default=DatasetPlan.render_size,
+                    help="width of the line drawing before cropping (default %(default)s)")
     ap.add_argument("--workers", type=int, default=1, help="processes drawing sketches (default 1)")
     ap.add_argument("--crown-outlines", type=float, default=0.0, metavar="P",
                     help="2D trees: share of drawings whose leaves are closed into one crown "
@@ -412,6 +420,7 @@ def _main(argv=None) -> None:
     cv2.setNumThreads(1)
     plan = DatasetPlan(shapes=args.shapes, human_shapes=args.human_shapes, variants=args.variants,
                        image_size=args.image_size, front_view_only=args.front_view_only,
+                       antialias=args.antialias, render_size=args.render_size,
                        crown_outline_p=args.crown_outlines, frond_outline_p=args.frond_outlines)
     deadline = None if args.minutes is None else time.time() + 60 * args.minutes
     t = time.time()

@@ -128,7 +128,8 @@ class SketchPredictor:
         """The network input for ``image`` (path, bytes, PIL image or array): (S, S) uint8."""
         s = self.spec.image_size
         if self.preprocess:
-            return preprocess_sketch(image, s, stroke_width=self.stroke_width)
+            return preprocess_sketch(image, s, stroke_width=self.stroke_width,
+                                     antialias=self.meta.get("antialias", False))
         arr = np.asarray(image)
         if arr.ndim != 2 or arr.dtype != np.uint8:
             raise InputError(f"expected a (H, W) uint8 image when preprocess=False, got "

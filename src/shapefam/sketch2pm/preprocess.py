@@ -145,7 +145,7 @@ def crop_to_square(ink: np.ndarray, margin: float = DEFAULT_MARGIN) -> np.ndarra
 
 
 def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = DEFAULT_STROKE_WIDTH,
-                      margin: float = DEFAULT_MARGIN) -> np.ndarray:
+                      margin: float = DEFAULT_MARGIN, antialias: bool = False) -> np.ndarray:
     """A sketch in the network's format.
 
     Parameters
@@ -157,11 +157,17 @@ def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = D
         Width of the normalized strokes (pixels at ``size``).
     margin : float
         Paper around the drawing, as a fraction of the side.
+    antialias : bool
+        Widen the skeleton at the working resolution (four times ``size``) and area-reduce it,
+        so the strokes are grey where they cover part of a pixel: where a line lies is kept to
+        a fraction of a pixel, which binary strokes round to the pixel grid (a proportion a few
+        per cent off moves a container's lines by half a pixel at 128 px). False: binary
+        strokes (what the networks shipped before this option read).
 
     Returns
     -------
     (size, size) uint8
-        255 paper, 0 ink.
+        255 paper, 0 ink (grey levels between with ``antialias``).
     """
     if size < 8:
         raise InputError(f"size must be at least 8, got {size}", field="size")
@@ -170,11 +176,28 @@ def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = D
     #    that of the stroke centres: a thick and a thin drawing of one shape crop alike
     ink = _shrink(crop_to_square(ink, 0.02), 4 * size)
     skel = zhang_suen_thin(ink)
+    if antialias:
+        return _antialiased(skel, size, stroke_width, margin)
     # 2) crop the skeleton, pad with the margin, bring it to the output size; any covered
     #    pixel is ink (1-px lines), then thin again and widen to the standard stroke
     small = _shrink(crop_to_square(skel, margin), size, any_cover=True)
     out = normalize_strokes(small, stroke_width)
     return np.where(out, 0, 255).astype(np.uint8)
+
+
+def _antialiased(skel: np.ndarray, size: int, stroke_width: int, margin: float) -> np.ndarray:
+    """A skeleton (at a working resolution) cropped with ``margin``, widened to
+    ``stroke_width`` output pixels there and area-reduced to ``size``: grey stroke edges."""
+    square = crop_to_square(skel, margin)
+    work = 4 * size
+    if square.shape[0] < work:  # a small drawing: enlarge its skeleton, then thin it again
+        square = zhang_suen_thin(cv2.resize(square.astype(np.uint8), (work, work),
+                                            interpolation=cv2.INTER_LINEAR) > 0)
+    factor = square.shape[0] / size
+    k = max(1, int(round(stroke_width * factor)))
+    wide = cv2.dilate(square.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    cover = cv2.resize(wide.astype(np.float32), (size, size), interpolation=cv2.INTER_AREA)
+    return np.round(255.0 * (1.0 - np.clip(cover, 0.0, 1.0))).astype(np.uint8)
 
 
 def _shrink(mask: np.ndarray, side: int, *, any_cover: bool = False) -> np.ndarray:

@@ -211,6 +211,10 @@ def make_pairs(source, out, *, per_row: int = 2, workers: int = 2, seed: int = 0
     from shapefam.sketch.shards import SketchDataset
 
     ds = SketchDataset(source, verify=False)
+    if ds.antialias:  # the refiner reads sketches as binary strokes, as it reads a person's
+        raise InputError("the refiner learns from binary strokes; this dataset was drawn with "
+                         "grey stroke edges (--antialias)", path=Path(source) / "manifest.json",
+                         field="metadata.plan.antialias")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n = len(ds) if limit is None else min(int(limit), len(ds))

@@ -190,10 +190,15 @@ def ensemble_checkpoint(members: list, dst: str | os.PathLike) -> Path:
             sources.append(src)
     first = packed[0]
     for src, ck in zip(sources[1:], packed[1:]):
+        if bool(ck.get("antialias", False)) != bool(first.get("antialias", False)):
+            raise InputError("trained on drawings with other stroke edges (grey or binary) than "
+                             f"{members[0]}: the ensemble reads one prepared drawing",
+                             path=src, field="antialias")
         if ck.get("ruleset") != first.get("ruleset") or ck.get("space") != first.get("space"):
             raise InputError(f"trained for another rule set or parameter space than {members[0]}",
                              path=src, field="ruleset")
-    out = {k: first.get(k) for k in ("spec", "config", "ruleset", "ruleset_version", "space")}
+    out = {k: first.get(k) for k in ("spec", "config", "ruleset", "ruleset_version", "space",
+                                     "antialias")}
     out.update(kind=ENSEMBLE_KIND, members=packed)
     ensemble = save_checkpoint(dst, out)
     _ensemble_from(load_checkpoint(ensemble), ensemble)  # fail here, not at the first sketch
@@ -215,7 +220,7 @@ def ensemble_member(src: str | os.PathLike, index: int, dst: str | os.PathLike) 
                          path=src, field="index")
     out = dict(members[index])
     # a member keeps what it was trained for, which the ensemble file holds once
-    for key in ("ruleset", "ruleset_version", "space"):
+    for key in ("ruleset", "ruleset_version", "space", "antialias"):
         out.setdefault(key, ck.get(key))
     return save_checkpoint(dst, out)
 

@@ -291,7 +291,7 @@ def _model_payload(model, spec, config, ds: SketchDataset) -> dict:
     return {"kind": CHECKPOINT_KIND, "spec": spec.to_dict(), "config": config.to_dict(),
             "model_state": model.state_dict(), "ruleset": ds.ruleset,
             "ruleset_version": ds.manifest.get("ruleset_version"), "space": ds.space,
-            "dataset_image_size": ds.image_size}
+            "dataset_image_size": ds.image_size, "antialias": ds.antialias}
 
 
 def train(config: TrainConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLike, *,
@@ -561,4 +561,6 @@ def checkpoint_meta(ck: dict, spec: ModelSpec) -> dict:
     """The ``meta`` dict of a network rebuilt from a checkpoint (plain or compressed)."""
     return {"spec": spec, "config": ck["config"], "ruleset": ck.get("ruleset"),
             "ruleset_version": ck.get("ruleset_version"), "space": ck.get("space"),
-            "library_version": ck.get("library_version"), "second_look": ck.get("second_look")}
+            "library_version": ck.get("library_version"), "second_look": ck.get("second_look"),
+            # the drawings it learned from had grey stroke edges: sketches are read the same way
+            "antialias": bool(ck.get("antialias", False))}
