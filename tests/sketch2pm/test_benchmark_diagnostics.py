@@ -32,7 +32,7 @@ def test_differing_ink_counts_only_ink_away_from_the_other_drawing(bench):
 
 
 def test_lookalikes_runs_the_shipped_network_and_writes_its_section(bench, tmp_path, monkeypatch):
-    monkeypatch.setattr(bench, "RESULTS", tmp_path)
+    monkeypatch.setattr(bench.common, "RESULTS", tmp_path)
     args = argparse.Namespace(ruleset="jewelry", swap="decoration", shapes=3, seed=0)
     res = bench.cmd_lookalikes(args)
     assert res["shapes"] == 3 and 0.0 <= res["top1"] <= 1.0
@@ -200,7 +200,7 @@ def test_second_look_rows_agree_with_the_predictor_at_never_and_always(bench, to
 
 
 def test_floor_section_lists_each_parameter_beside_the_shipped_error(bench, tmp_path, monkeypatch):
-    monkeypatch.setattr(bench, "RESULTS", tmp_path)
+    monkeypatch.setattr(bench.common, "RESULTS", tmp_path)
     (tmp_path / "sketch2pm.json").write_text(json.dumps(
         {"accuracy": {"trees": {"_per_parameter": {"test_a": {"height": {"error": 0.221}}}}}}))
     args = argparse.Namespace(ruleset="trees", shapes=1, size=64, grid=2, refine=1, tolerances=[0, 50],
@@ -265,3 +265,28 @@ def test_draw_distance_redraws_the_truth_exactly_and_moves_it_by_each_level(benc
     assert rows["moved 0.1"]["chamfer_mean"] > 0.0
     text = bench.markdown({"draw_distance": {"jewelry": res}})
     assert "How near an estimate draws: jewelry" in text and "| moved 0.1 |" in text
+
+
+def test_drawings_trains_alike_on_each_dataset_and_writes_its_section(bench, tmp_path):
+    from toy_family import write_toy_dataset
+
+    for name, seed in (("a", 0), ("b", 1)):
+        write_toy_dataset(tmp_path / name / "train", n_shapes=12, seed=seed)
+        write_toy_dataset(tmp_path / name / "test_a", n_shapes=6, seed=seed + 10)
+    args = argparse.Namespace(data=[str(tmp_path / "a"), str(tmp_path / "b")], rows=1000,
+                              test_rows=8, steps=4, every=2, lr=1e-3, threads=1)
+    res = bench.cmd_drawings(args)
+    assert [r["data"] for r in res["runs"]] == args.data
+    for run in res["runs"]:
+        assert run["train_sketches"] == 24 and run["test_sketches"] == 8
+        assert [c[0] for c in run["curve"]] == [2, 4]
+        assert 0 < run["curve"][-1][1] < 1 and 0 < run["train_error"] < 1
+    text = bench.markdown({"drawings": {"toy": res}})
+    assert "drawn different ways: toy" in text and text.count("binary strokes") == 2
+    # a later run trained alike adds its rows (replacing a dataset measured again); another
+    # training setting starts the table anew
+    again = bench.cmd_drawings(argparse.Namespace(**{**vars(args), "data": [str(tmp_path / "b")]}))
+    merged = bench.merge_drawings(res, again)
+    assert [r["data"] for r in merged["runs"]] == args.data
+    assert merged["runs"][1] is again["runs"][0]
+    assert bench.merge_drawings(res, dict(again, steps=8)) == dict(again, steps=8)

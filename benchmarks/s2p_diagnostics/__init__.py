@@ -1,0 +1,1 @@
+"""The measurements of benchmarks/sketch2pm_diagnostics.py, by theme."""
