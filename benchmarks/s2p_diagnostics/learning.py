@@ -10,15 +10,23 @@ from . import common
 from .common import _pct
 
 
-def _regression_net(ds):
-    """The compact regression trunk alone, no dropout, fresh weights (seeded)."""
+def _regression_net(ds, width: float = 1.0):
+    """The compact regression trunk alone, no dropout, fresh weights (seeded); ``width``
+    multiplies every convolution's channels (1: the shipped backbone)."""
     import torch
 
-    from shapefam.sketch2pm.networks import ModelSpec, build_model
+    from shapefam.nn.blocks import mlp
+    from shapefam.sketch2pm.networks import CompactBackbone, ModelSpec, build_model
 
     torch.manual_seed(0)
-    return build_model(ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
-                                 ds.image_size, (256,), 0.0))
+    model = build_model(ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
+                                  ds.image_size, (256,), 0.0))
+    if width != 1.0:
+        trunk = model.trunk
+        trunk.backbone = CompactBackbone(tuple(max(8, int(round(w * width)))
+                                               for w in (24, 32, 64, 128, 256)))
+        trunk.fc, _ = mlp(trunk.backbone.out_features, (256,), 0.0)
+    return model
 
 
 def _tensors(ds, rows: int):
@@ -125,7 +133,7 @@ def cmd_drawings(args) -> dict:
         tr, te = SketchDataset(Path(folder) / "train"), SketchDataset(Path(folder) / "test_a")
         x, y, m = _tensors(tr, args.rows)
         xt, yt, mt = _tensors(te, args.test_rows)
-        model, curve, t = _regression_net(tr), [], time.time()
+        model, curve, t = _regression_net(tr, args.width), [], time.time()
 
         def every(step, model=model, curve=curve, xt=xt, yt=yt, mt=mt, folder=folder):
             if step % args.every == 0 or step == args.steps:
@@ -136,7 +144,8 @@ def cmd_drawings(args) -> dict:
         train_err = _error(model, x[:args.test_rows], y[:args.test_rows], m[:args.test_rows])
         runs.append({"data": str(folder), "plan": tr.manifest.get("metadata", {}).get("plan"),
                      "train_sketches": len(x), "test_sketches": len(xt), "curve": curve,
-                     "train_error": train_err, "seconds": time.time() - t})
+                     "train_error": train_err, "seconds": time.time() - t,
+                     "width": args.width})
         print(f"{folder}: test {100 * curve[-1][1]:.2f}%, own training sketches "
               f"{100 * train_err:.2f}%", flush=True)
     return {"steps": args.steps, "lr": args.lr, "rows": args.rows, "test_rows": args.test_rows,
@@ -149,8 +158,9 @@ def merge_drawings(before: dict | None, new: dict) -> dict:
     same = ("steps", "lr", "rows", "test_rows")
     if not before or any(before.get(k) != new.get(k) for k in same):
         return new
-    fresh = {r["data"] for r in new["runs"]}
-    return dict(new, runs=[r for r in before["runs"] if r["data"] not in fresh] + new["runs"])
+    key = lambda r: (r["data"], r.get("width", 1.0))  # noqa: E731
+    fresh = {key(r) for r in new["runs"]}
+    return dict(new, runs=[r for r in before["runs"] if key(r) not in fresh] + new["runs"])
 
 
 def _ink_features(images: np.ndarray) -> np.ndarray:
@@ -271,6 +281,8 @@ def _md_drawings(res: dict) -> list[str]:
             plan = r.get("plan") or {}
             how = (f"{'grey' if plan.get('antialias') else 'binary'} strokes, drawn at "
                    f"{plan.get('render_size', '?')} px, stored at {plan.get('image_size', '?')} px")
+            if r.get("width", 1.0) != 1.0:
+                how += f"; trunk {r['width']:g}x as wide"
             lines.append(f"| {how} | {r['train_sketches']} | " + " | ".join(
                 _pct(c[1]) for c in r["curve"]) + f" | {_pct(r['train_error'])} |")
         lines.append("")

@@ -274,7 +274,8 @@ def test_drawings_trains_alike_on_each_dataset_and_writes_its_section(bench, tmp
         write_toy_dataset(tmp_path / name / "train", n_shapes=12, seed=seed)
         write_toy_dataset(tmp_path / name / "test_a", n_shapes=6, seed=seed + 10)
     args = argparse.Namespace(data=[str(tmp_path / "a"), str(tmp_path / "b")], rows=1000,
-                              test_rows=8, steps=4, every=2, lr=1e-3, threads=1)
+                              test_rows=8, steps=4, every=2, lr=1e-3, threads=1,
+                              width=1.0)
     res = bench.cmd_drawings(args)
     assert [r["data"] for r in res["runs"]] == args.data
     for run in res["runs"]:
@@ -290,3 +291,8 @@ def test_drawings_trains_alike_on_each_dataset_and_writes_its_section(bench, tmp
     assert [r["data"] for r in merged["runs"]] == args.data
     assert merged["runs"][1] is again["runs"][0]
     assert bench.merge_drawings(res, dict(again, steps=8)) == dict(again, steps=8)
+    # a wider trunk on the same drawings is a row of its own
+    wide = bench.cmd_drawings(argparse.Namespace(**{**vars(args), "data": [str(tmp_path / "b")],
+                                                    "width": 0.5}))
+    assert len(bench.merge_drawings(merged, wide)["runs"]) == 3
+    assert "trunk 0.5x as wide" in bench.markdown({"drawings": {"toy": bench.merge_drawings(merged, wide)}})
