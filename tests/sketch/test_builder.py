@@ -119,3 +119,17 @@ def test_a_failing_shape_is_reported_not_fatal():
     assert [sid for sid, _, _ in out] == [0, 1]
     assert len(out[0][1]) == 4 and out[0][2] is None
     assert out[1][1] == [] and "no-such-family" in out[1][2]
+
+
+def test_training_on_a_built_set_warns_that_its_drawings_are_not_prepared(tmp_path, caplog):
+    from shapefam.sketch2pm.config import TrainConfig
+    from shapefam.sketch2pm.train import train
+
+    build_dataset(tmp_path / "data", BuildConfig("trees", 6, seed=0, sketch=SMALL, redundancy_factor=0.0),
+                  executor=SerialExecutor())
+    cfg = TrainConfig.fast(ruleset="trees", image_size=32, hidden=(8,), epochs=1, batch_size=4,
+                           num_threads=1, val_fraction=0.0)
+    with caplog.at_level("WARNING", logger="shapefam.sketch2pm.train"):
+        train(cfg, tmp_path / "data", tmp_path / "run")
+    assert any("dataset build" in r.getMessage() and "preprocess_sketch" in r.getMessage()
+               for r in caplog.records)
