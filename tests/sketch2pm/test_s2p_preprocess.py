@@ -144,3 +144,36 @@ def test_antialiased_strokes_keep_where_a_line_lies_below_a_pixel():
     step = 5 * 64 * (1 - 2 * 0.08) / (1024 - 80)
     assert np.all(np.diff(c) > 0.1) and abs(c[2] - c[0] - 2 * step) < 0.15, (c, step)
     assert np.array_equal(preprocess_sketch(framed_line(500), 64, antialias=True), a)  # deterministic
+
+
+def test_a_soft_pen_line_stays_whole(shared_data, artifacts):
+    # TU-Berlin sketches at 224 px: a one-pixel pen whose line steps from row to row through
+    # pixels 35-40 % dark, on the paper side of Otsu's threshold, which used to break every
+    # such step (this mug came out in 12 pieces)
+    mug = shared_data / "tu-berlin" / "mug" / "10961.png"
+    if not mug.is_file():
+        pytest.skip(f"{mug} not found")
+    out = preprocess_sketch(mug, 128)
+    count, _ = cv2.connectedComponents((out < 128).astype(np.uint8), connectivity=8)
+    assert count - 1 <= 2  # the body and the handle
+    cv2.imwrite(str(artifacts / "sketch2pm_preprocess_soft_pen.png"), out)
+
+
+def test_faint_specks_on_their_own_stay_paper():
+    img = np.full((200, 200), 255, np.uint8)
+    cv2.circle(img, (100, 100), 60, 0, 2)
+    specks = img.copy()
+    specks[20:22, 20:22] = 200  # faint (a fifth of the way to ink), touching no ink
+    assert np.array_equal(preprocess_sketch(specks, 64), preprocess_sketch(img, 64))
+
+
+def test_wide_strokes_close_together_keep_their_gap():
+    # wide soft strokes have a faint halo; joined to the ink it would merge lines drawn close
+    # together, so only a one-pixel pen gets the faint pixels
+    big = np.full((800, 800), 255, np.uint8)
+    for x in (380, 412):  # 3.5 px wide and 4.5 px apart at 200 px, blurred
+        cv2.line(big, (x, 100), (x, 700), 0, 14, cv2.LINE_AA)
+    img = cv2.GaussianBlur(cv2.resize(big, (200, 200), interpolation=cv2.INTER_AREA), (0, 0), 1.5)
+    out = preprocess_sketch(img, 160) < 128
+    count, _ = cv2.connectedComponents(out.astype(np.uint8), connectivity=8)
+    assert count - 1 == 2

@@ -22,6 +22,10 @@ from shapefam.errors import InputError, check_array
 DEFAULT_SIZE = 112
 DEFAULT_STROKE_WIDTH = 2
 DEFAULT_MARGIN = 0.08
+# share of the way from the paper's tone to the ink's at which a pixel joined to ink is ink
+FAINT_INK = 0.25
+# a pen this thin leaves at most this share of its ink in a 3 x 3 erosion (a one-pixel pen)
+THIN_PEN_CORE = 0.05
 
 
 def load_grayscale(source) -> np.ndarray:
@@ -65,8 +69,19 @@ def load_grayscale(source) -> np.ndarray:
     return arr
 
 
-def ink_mask(gray: np.ndarray, *, min_contrast: float = 0.1) -> np.ndarray:
-    """Ink pixels of a grayscale drawing: Otsu's threshold, ink = the minority side.
+def ink_mask(gray: np.ndarray, *, min_contrast: float = 0.1,
+             faint: float = FAINT_INK) -> np.ndarray:
+    """Ink pixels of a grayscale drawing: Otsu's threshold, ink = the minority side; for a
+    one-pixel pen, also the faint pixels joined to that ink (hysteresis).
+
+    A one-pixel line drawn with a soft pen (the TU-Berlin sketches at 224 px) steps from row to
+    row through pixels only 35-40 % dark, on the paper side of Otsu's threshold, so it came out
+    as dashes. Where the strokes are that thin (almost no ink pixel survives a 3 x 3 erosion:
+    at most 2.3 % in a sample of TU-Berlin sketches, at least 11 % in our synthetic drawings),
+    pixels at least ``faint`` of the way from the paper's tone to the ink's count as ink where
+    they touch ink Otsu found (8-connected): the line stays whole, faint specks on their own
+    stay paper. Wider strokes are left to Otsu alone, since there the faint halo would merge
+    lines drawn close together.
 
     Raises InputError('no strokes found') when the image is (nearly) uniform.
     """
@@ -79,7 +94,17 @@ def ink_mask(gray: np.ndarray, *, min_contrast: float = 0.1) -> np.ndarray:
     ink = dark if dark.mean() <= 0.5 else ~dark
     if not ink.any():
         raise InputError("no strokes found", field="image")
-    return ink
+    core = cv2.erode(ink.astype(np.uint8), np.ones((3, 3), np.uint8)).sum()
+    if core > THIN_PEN_CORE * ink.sum():
+        return ink
+    paper, ink_tone = float(np.median(g8[~ink])), float(np.median(g8[ink]))
+    level = paper + faint * (ink_tone - paper)
+    weak = (g8 <= level) if ink_tone < paper else (g8 >= level)
+    count, labels = cv2.connectedComponents((weak | ink).astype(np.uint8), connectivity=8)
+    joined = np.zeros(count, bool)
+    joined[np.unique(labels[ink])] = True
+    joined[0] = False  # the background label of the weak mask
+    return joined[labels]
 
 
 def _zhang_suen_tables() -> tuple[np.ndarray, np.ndarray]:
