@@ -10,7 +10,7 @@ import numpy as np
 from shapefam.sketch2pm.identifiability import INK_TOLERANCE, differing_ink
 
 from . import common
-from .common import _pct, _floor_rows
+from .common import _pct
 
 
 def cmd_scale_floor(args) -> dict:
@@ -248,6 +248,16 @@ def cmd_lookalikes(args) -> dict:
             "image_size": drawer.size, "top1": float(correct.mean()), "bands": bands,
             "accuracy_bounds": bounds, "per_value": per_value, "by_parameter": by_parameter,
             "rows_file": f"sketch2pm_lookalikes_{args.ruleset}.jsonl"}
+
+
+def _floor_rows(d: dict, names) -> list[str]:
+    """A floor table's rows: each of ``names`` that applies, then the pooled row."""
+    ts = d["tolerances"]
+    rows = [f"| {name} | {d['applies'][name]} | " + " | ".join(_pct(d["floor"][str(t)][name]) for t in ts)
+            + f" | {_pct(d['shipped_error'][name]) if name in d['shipped_error'] else '-'} |"
+            for name in names if d["applies"].get(name)]
+    return rows + ["| all (pooled, as the regression error) | - | "
+                   + " | ".join(_pct(d["pooled"][str(t)]) for t in ts) + " | - |", ""]
 
 
 def _md_scale_floor(res: dict) -> list[str]:
