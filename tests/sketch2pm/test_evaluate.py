@@ -164,6 +164,7 @@ def test_grey_stroke_edges_are_recorded_and_read_back_by_the_network_trained_on_
     from shapefam.sketch2pm.config import TrainConfig
     from shapefam.sketch2pm.predict import SketchPredictor
     from shapefam.sketch2pm.refine import make_pairs
+    from shapefam.sketch2pm.suggest import line_drawing
     from shapefam.sketch2pm.train import train
 
     plan = DatasetPlan(shapes=6, human_shapes=0, variants=1, image_size=48, shard_size=4,
@@ -187,7 +188,6 @@ def test_grey_stroke_edges_are_recorded_and_read_back_by_the_network_trained_on_
     pred = SketchPredictor.load(run.best_checkpoint)
     assert pred.meta["antialias"] is True
     raw = read_provenance(ds)[0]
-    from shapefam.sketch2pm.suggest import line_drawing
     drawing = line_drawing(get_ruleset("trees"), raw["params"], raw["seed"], None)
     assert len(np.unique(pred.prepare(drawing))) > 2  # grey edges, as it learned from
     with pytest.raises(InputError, match="binary strokes"):
