@@ -131,5 +131,13 @@ def test_training_on_a_built_set_warns_that_its_drawings_are_not_prepared(tmp_pa
                            num_threads=1, val_fraction=0.0)
     with caplog.at_level("WARNING", logger="shapefam.sketch2pm.train"):
         train(cfg, tmp_path / "data", tmp_path / "run")
-    assert any("dataset build" in r.getMessage() and "preprocess_sketch" in r.getMessage()
+    assert any("dataset build" in r.getMessage() and "resample_dataset" in r.getMessage()
                for r in caplog.records)
+    # the prepared copy the warning names trains without it
+    from shapefam.sketch2pm.evaluate import resample_dataset
+
+    resample_dataset(tmp_path / "data", tmp_path / "prepared", 32)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="shapefam.sketch2pm.train"):
+        train(cfg, tmp_path / "prepared", tmp_path / "run2")
+    assert not any("dataset build" in r.getMessage() for r in caplog.records)

@@ -322,12 +322,14 @@ def train(config: TrainConfig, data_dir: str | os.PathLike, out_dir: str | os.Pa
                          path=data_dir, field="ruleset")
     if len(ds) == 0:
         raise InputError("dataset holds no sketches", path=data_dir)
-    if "build" in ds.manifest.get("metadata", {}):
+    meta = ds.manifest.get("metadata", {})
+    if "build" in meta and "resampled_from" not in meta:
         log.warning("%s: drawings of `shapefam dataset build` are stored as drawn, not with the "
                     "strokes normalized the way SketchPredictor prepares a sketch "
                     "(preprocess_sketch); a network trained on them reads people's sketches in "
-                    "another style. Sets built by `python -m shapefam.sketch2pm.evaluate` are "
-                    "prepared that way.", data_dir)
+                    "another style. shapefam.sketch2pm.evaluate.resample_dataset(SRC, DST, SIZE) "
+                    "writes a prepared copy; sets built by `python -m shapefam.sketch2pm.evaluate` "
+                    "are prepared already.", data_dir)
     train_ds, val_ds = ds.split(config.val_fraction, config.seed)
     if config.max_train_rows is not None and len(train_ds) > config.max_train_rows:
         pick = np.random.default_rng(config.seed).choice(len(train_ds), config.max_train_rows,
