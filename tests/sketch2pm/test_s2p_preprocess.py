@@ -177,3 +177,76 @@ def test_wide_strokes_close_together_keep_their_gap():
     out = preprocess_sketch(img, 160) < 128
     count, _ = cv2.connectedComponents(out.astype(np.uint8), connectivity=8)
     assert count - 1 == 2
+
+
+def photo_sized_drawing(side, pen):
+    """A container-like drawing on a (side, 3/4 side) sheet with paper grain."""
+    img = np.full((side, side * 3 // 4), 255, np.uint8)
+    s = side / 400
+    cv2.ellipse(img, (int(150 * s), int(80 * s)), (int(80 * s), int(20 * s)), 0, 0, 360, 0, pen, cv2.LINE_AA)
+    pts = (np.array([[70, 80], [40, 250], [100, 350], [200, 350], [260, 250], [230, 80]]) * s).astype(np.int32)
+    cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, 0, pen, cv2.LINE_AA)
+    grain = np.random.default_rng(side + pen).normal(0, 6, img.shape)
+    return np.clip(img + grain, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("side,pen", [(2400, 1), (2400, 7)])
+def test_a_photo_sized_sketch_is_reduced_first_and_prepares_alike(side, pen):
+    from shapefam.sketch2pm.agreement import chamfer_distance
+
+    img = photo_sized_drawing(side, pen)
+    bounded = preprocess_sketch(img, 128)
+    full = preprocess_sketch(img, 128, bound_input=False)
+    # measured: 0.0003-0.0004 of the side (a twentieth of a pixel) for pens of 1-9 px at 2-4k px
+    assert chamfer_distance(bounded, full) < 0.002
+    count, _ = cv2.connectedComponents((bounded < 128).astype(np.uint8), connectivity=8)
+    assert count - 1 == 1  # even a one-pixel pen, a quarter as dark once reduced, stays whole
+
+
+def test_an_input_within_the_bound_prepares_exactly_as_unbounded():
+    from shapefam.sketch2pm.preprocess import UNBOUNDED_SIDE
+
+    for pen in (3, 40):  # thin and marker strokes alike
+        img = photo_sized_drawing(UNBOUNDED_SIDE, pen)  # the bound at 64-256 px output
+        assert np.array_equal(preprocess_sketch(img, 64), preprocess_sketch(img, 64, bound_input=False))
+
+
+def test_load_grayscale_bounds_the_side_by_a_whole_factor_and_decodes_jpeg_reduced(tmp_path):
+    from PIL import Image
+
+    from shapefam.sketch2pm.preprocess import load_grayscale
+
+    img = photo_sized_drawing(2001, 5)  # 2001 x 1500: factor 2 with one padded row
+    g = load_grayscale(img, max_side=1024)
+    assert g.shape == (1001, 750) and g.dtype == np.float32
+    assert abs(g.mean() - img.mean() / 255) < 2e-3  # an area average keeps the tone
+    Image.fromarray(img).save(tmp_path / "photo.jpg", quality=90)
+    j = load_grayscale(tmp_path / "photo.jpg", max_side=500)
+    assert 250 <= max(j.shape) <= 500 and abs(j.mean() - g.mean()) < 0.01
+    assert load_grayscale(tmp_path / "photo.jpg").shape == img.shape  # no bound: full size
+
+
+def test_sixteen_bit_images_are_read_on_their_own_scale():
+    from shapefam.sketch2pm.preprocess import load_grayscale
+
+    img = drawing((150, 150), (20, 20), 1.0, 2)[..., 0].astype(np.uint16) * 257  # 0..65535
+    g = load_grayscale(img)
+    assert g.min() == 0.0 and g.max() == 1.0
+    assert np.array_equal(preprocess_sketch(img, 48), preprocess_sketch((img // 257).astype(np.uint8), 48))
+
+
+def test_a_large_marker_drawing_is_thinned_coarser_and_prepares_like_a_thin_pen():
+    from shapefam.sketch2pm.agreement import chamfer_distance
+    from shapefam.sketch2pm.preprocess import THICK_STROKE, _thin_enough, stroke_width
+
+    marker = photo_sized_drawing(3000, 60)  # strokes 13 px wide at the 512 px working side
+    thin = photo_sized_drawing(400, 1)
+    # measured: 0.00065 of the side (0.00059 read at full size, four times slower)
+    assert chamfer_distance(preprocess_sketch(marker, 128), preprocess_sketch(thin, 128)) < 0.002
+    square = np.zeros((512, 512), bool)
+    cv2.circle(square.view(np.uint8), (256, 256), 180, 1, 13)
+    assert stroke_width(square) > THICK_STROKE
+    assert _thin_enough(square, 128).shape == (256, 256)  # no smaller than twice the output
+    cv2.circle(square.view(np.uint8), (256, 256), 180, 0, 13)
+    cv2.circle(square.view(np.uint8), (256, 256), 180, 1, 2)  # 3 px wide
+    assert _thin_enough(square, 128) is square  # thin strokes: thinned where they are
