@@ -906,8 +906,50 @@ def cmd_speed(args) -> None:
                 row["build_sketches"] = len(per_sketch)
             speed["rows"].append(row)
             log.info("%s", row)
+    speed["photo"] = ([r for r in old.get("photo", []) if r.get("threads") != args.threads]
+                      + _photo_speed(shipped, sketches, args.threads, args.repeats))
     results["speed"] = speed
     _save_results(results)
+
+
+PHOTO_SIDE = 3000
+
+
+def _photo_speed(shipped: dict, sketches: dict, threads: int, repeats: int) -> list[dict]:
+    """A photo-sized sketch (an example enlarged to PHOTO_SIDE px, its strokes widened and soft
+    as a photographed pen's): preparing it as shipped (area-reduced first) beside reading it at
+    full size, and sketch -> top-3 with the shipped network, interleaved."""
+    import cv2
+
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.preprocess import preprocess_sketch
+    from shapefam.sketch2pm.suggest import Suggester, load_network
+
+    rows = []
+    for r in RULESETS:
+        if r not in shipped or not sketches.get(r):
+            continue
+        small = sketches[r][0]
+        photo = cv2.resize(small, (PHOTO_SIDE, PHOTO_SIDE), interpolation=cv2.INTER_LINEAR)
+        pred = SketchPredictor(load_network(shipped[r]))
+        sug = Suggester(get_ruleset(r), pred, threads=threads)
+        size, width = pred.spec.image_size, pred.stroke_width
+        runs = {"bounded": lambda: preprocess_sketch(photo, size, stroke_width=width),
+                "full size": lambda: preprocess_sketch(photo, size, stroke_width=width, bound_input=False),
+                "top-3": lambda: sug.suggest(photo, k=3)}
+        times = {name: [] for name in runs}
+        for rep in range(repeats + 1):
+            for name, fn in runs.items():
+                t = _timed(fn)
+                if rep:
+                    times[name].append(t)
+        med = {name: 1000 * statistics.median(v) for name, v in times.items()}
+        rows.append({"ruleset": r, "threads": threads, "input_px": PHOTO_SIDE, "image_size": size,
+                     "prepare_ms": med["bounded"], "prepare_full_size_ms": med["full size"],
+                     "sketch_to_top3_ms": med["top-3"], "backend": pred.backend})
+        log.info("%s", rows[-1])
+    return rows
 
 
 def _timed(fn) -> float:
@@ -1280,6 +1322,22 @@ def markdown(results: dict) -> str:
                          f"{row.get('threads', '?')} | "
                          f"{row['sketch_to_top3_ms']:.1f} | {row['preprocess_ms']:.1f} | {build} |")
         lines.append("")
+        if sp.get("photo"):
+            lines += [f"Photo-sized sketches: the first example sketch enlarged to "
+                      f"{PHOTO_SIDE} x {PHOTO_SIDE} px (strokes about 12 px wide and soft). "
+                      "`preprocess_sketch` area-reduces an input larger than "
+                      "4x the network's side and 1024 px before finding its ink, and thins a "
+                      "reduced photo's wide strokes at a coarser side (`bound_input`); 'at full "
+                      "size': `bound_input=False`, the same code otherwise. Same run, "
+                      "interleaved; sketch -> top-3 with the shipped network.", "",
+                      "| rule set | threads | network px | prepare (ms) | prepare at full size (ms) | ratio | sketch -> top-3 (ms) |",
+                      "|---|---|---|---|---|---|---|"]
+            for row in sp["photo"]:
+                lines.append(f"| {row['ruleset']} | {row['threads']} | {row['image_size']} | "
+                             f"{row['prepare_ms']:.1f} | {row['prepare_full_size_ms']:.1f} | "
+                             f"{row['prepare_full_size_ms'] / row['prepare_ms']:.1f}x | "
+                             f"{row['sketch_to_top3_ms']:.1f} |")
+            lines.append("")
     hu = results.get("human")
     if hu:
         lines += ["## Real human sketches (TU-Berlin)", "",

@@ -302,3 +302,13 @@ def test_ship_exports_graphs_for_the_shipped_weights_and_drops_them_when_it_cann
     with caplog.at_level(logging.WARNING):
         bench.export_graphs(shipped, tmp_path / "missing")
     assert not int8.graphs_dir(shipped).exists() and "runs in torch" in caplog.text
+
+
+def test_speed_table_shows_photo_sized_sketches_beside_reading_them_at_full_size(bench):
+    row = {"ruleset": "containers", "model": "compact two-branch (shipped)", "threads": 1,
+           "sketch_to_top3_ms": 6.9, "preprocess_ms": 2.6}
+    photo = {"ruleset": "containers", "threads": 1, "input_px": 3000, "image_size": 128,
+             "prepare_ms": 12.0, "prepare_full_size_ms": 240.0, "sketch_to_top3_ms": 17.25}
+    text = bench.markdown({"speed": {"rows": [row], "photo": [photo]}})
+    assert "| containers | 1 | 128 | 12.0 | 240.0 | 20.0x | 17.2 |" in text
+    assert "Photo-sized" not in bench.markdown({"speed": {"rows": [row]}})  # older results
