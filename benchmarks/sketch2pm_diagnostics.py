@@ -243,6 +243,8 @@ def main(argv=None) -> None:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--width", type=float, default=1.0,
                    help="channels of every convolution, times the shipped backbone's")
+    p.add_argument("--readout", choices=("pooled", "coords", "keypoints"), default="pooled",
+                   help="how positions reach the fully connected layer (pooled: as shipped)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--name", default="containers")
     p.set_defaults(func=cmd_drawings, key="drawings")

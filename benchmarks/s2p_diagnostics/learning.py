@@ -10,15 +10,22 @@ from . import common
 from .common import _pct
 
 
-def _regression_net(ds, width: float = 1.0):
+def _regression_net(ds, width: float = 1.0, readout: str = "pooled"):
     """The compact regression trunk alone, no dropout, fresh weights (seeded); ``width``
-    multiplies every convolution's channels (1: the shipped backbone)."""
+    multiplies every convolution's channels (1: the shipped backbone); ``readout`` other than
+    "pooled" hands it positions (``readouts.ReadoutNet``)."""
     import torch
 
     from shapefam.nn.blocks import mlp
     from shapefam.sketch2pm.networks import CompactBackbone, ModelSpec, build_model
 
     torch.manual_seed(0)
+    if readout != "pooled":
+        from .readouts import ReadoutNet
+
+        if width != 1.0:
+            raise ValueError("--width applies to the pooled readout only")
+        return ReadoutNet(ds.num_continuous, readout)
     model = build_model(ModelSpec("shared", "compact", ds.num_continuous, tuple(ds.discrete_sizes),
                                   ds.image_size, (256,), 0.0))
     if width != 1.0:
@@ -133,7 +140,8 @@ def cmd_drawings(args) -> dict:
         tr, te = SketchDataset(Path(folder) / "train"), SketchDataset(Path(folder) / "test_a")
         x, y, m = _tensors(tr, args.rows)
         xt, yt, mt = _tensors(te, args.test_rows)
-        model, curve, t = _regression_net(tr, args.width), [], time.time()
+        readout = getattr(args, "readout", "pooled")
+        model, curve, t = _regression_net(tr, args.width, readout), [], time.time()
 
         def every(step, model=model, curve=curve, xt=xt, yt=yt, mt=mt, folder=folder):
             if step % args.every == 0 or step == args.steps:
@@ -145,7 +153,7 @@ def cmd_drawings(args) -> dict:
         runs.append({"data": str(folder), "plan": tr.manifest.get("metadata", {}).get("plan"),
                      "train_sketches": len(x), "test_sketches": len(xt), "curve": curve,
                      "train_error": train_err, "seconds": time.time() - t,
-                     "width": args.width})
+                     "width": args.width, "readout": readout})
         print(f"{folder}: test {100 * curve[-1][1]:.2f}%, own training sketches "
               f"{100 * train_err:.2f}%", flush=True)
     return {"steps": args.steps, "lr": args.lr, "rows": args.rows, "test_rows": args.test_rows,
@@ -158,7 +166,7 @@ def merge_drawings(before: dict | None, new: dict) -> dict:
     same = ("steps", "lr", "rows", "test_rows")
     if not before or any(before.get(k) != new.get(k) for k in same):
         return new
-    key = lambda r: (r["data"], r.get("width", 1.0))  # noqa: E731
+    key = lambda r: (r["data"], r.get("width", 1.0), r.get("readout", "pooled"))  # noqa: E731
     fresh = {key(r) for r in new["runs"]}
     return dict(new, runs=[r for r in before["runs"] if key(r) not in fresh] + new["runs"])
 
@@ -266,6 +274,10 @@ def _md_data_size(res: dict) -> list[str]:
     return lines
 
 
+READOUT_NAMES = {"coords": "x, y input channels (CoordConv)",
+                 "keypoints": "64 soft-argmax keypoints beside the pooled features"}
+
+
 def _md_drawings(res: dict) -> list[str]:
     lines: list[str] = []
     for name, s in res.get("drawings", {}).items():
@@ -283,6 +295,8 @@ def _md_drawings(res: dict) -> list[str]:
                    f"{plan.get('render_size', '?')} px, stored at {plan.get('image_size', '?')} px")
             if r.get("width", 1.0) != 1.0:
                 how += f"; trunk {r['width']:g}x as wide"
+            if r.get("readout", "pooled") != "pooled":
+                how += f"; {READOUT_NAMES[r['readout']]}"
             lines.append(f"| {how} | {r['train_sketches']} | " + " | ".join(
                 _pct(c[1]) for c in r["curve"]) + f" | {_pct(r['train_error'])} |")
         lines.append("")

@@ -296,3 +296,25 @@ def test_drawings_trains_alike_on_each_dataset_and_writes_its_section(bench, tmp
                                                     "width": 0.5}))
     assert len(bench.merge_drawings(merged, wide)["runs"]) == 3
     assert "trunk 0.5x as wide" in bench.markdown({"drawings": {"toy": bench.merge_drawings(merged, wide)}})
+
+
+@pytest.mark.parametrize("readout", ["coords", "keypoints"])
+def test_drawings_with_a_positional_readout_is_a_row_of_its_own(bench, tmp_path, readout):
+    import torch
+    from toy_family import write_toy_dataset
+
+    from s2p_diagnostics.readouts import ReadoutNet
+
+    net = ReadoutNet(5, readout)
+    out = net(torch.rand(2, 1, 64, 64)).continuous
+    assert out.shape == (2, 5) and ((out > 0) & (out < 1)).all()
+    write_toy_dataset(tmp_path / "a" / "train", n_shapes=12, seed=0)
+    write_toy_dataset(tmp_path / "a" / "test_a", n_shapes=6, seed=10)
+    args = argparse.Namespace(data=[str(tmp_path / "a")], rows=1000, test_rows=8, steps=2,
+                              every=2, lr=1e-3, threads=1, width=1.0)
+    plain = bench.cmd_drawings(args)
+    other = bench.cmd_drawings(argparse.Namespace(**vars(args), readout=readout))
+    assert other["runs"][0]["readout"] == readout and 0 < other["runs"][0]["train_error"] < 1
+    merged = bench.merge_drawings(plain, other)
+    assert len(merged["runs"]) == 2
+    assert bench.READOUT_NAMES[readout] in bench.markdown({"drawings": {"toy": merged}})
