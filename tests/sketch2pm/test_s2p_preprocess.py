@@ -250,3 +250,12 @@ def test_a_large_marker_drawing_is_thinned_coarser_and_prepares_like_a_thin_pen(
     cv2.circle(square.view(np.uint8), (256, 256), 180, 0, 13)
     cv2.circle(square.view(np.uint8), (256, 256), 180, 1, 2)  # 3 px wide
     assert _thin_enough(square, 128) is square  # thin strokes: thinned where they are
+
+
+def test_ink_mask_reads_uint8_as_that_image_over_255():
+    from shapefam.sketch2pm.preprocess import ink_mask
+
+    img = cv2.GaussianBlur(drawing((120, 120), (10, 10), 1.0, 1)[..., 0], (0, 0), 0.8)  # soft 1-px pen
+    assert np.array_equal(ink_mask(img), ink_mask(img.astype(np.float32) / 255.0))
+    with pytest.raises(InputError, match="uint8"):
+        ink_mask(img.astype(np.uint16))

@@ -124,8 +124,9 @@ def _reduced(gray: np.ndarray, max_side: int) -> np.ndarray:
 
 def ink_mask(gray: np.ndarray, *, min_contrast: float = 0.1,
              faint: float = FAINT_INK) -> np.ndarray:
-    """Ink pixels of a grayscale drawing: Otsu's threshold, ink = the minority side; for a
-    one-pixel pen, also the faint pixels joined to that ink (hysteresis).
+    """Ink pixels of a grayscale drawing (float in [0, 1], or uint8 0-255: the same ink as that
+    image over 255): Otsu's threshold, ink = the minority side; for a one-pixel pen, also the
+    faint pixels joined to that ink (hysteresis).
 
     A one-pixel line drawn with a soft pen (the TU-Berlin sketches at 224 px) steps from row to
     row through pixels only 35-40 % dark, on the paper side of Otsu's threshold, so it came out
