@@ -1,4 +1,4 @@
-"""What limits the sketch -> parameters accuracy? Fifteen measurements.
+"""What limits the sketch -> parameters accuracy? Sixteen measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
@@ -10,6 +10,7 @@
     python benchmarks/sketch2pm_diagnostics.py regression-views --ruleset R --data W/R/test_a
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py drawings --data W1 W2   # same shapes, drawn two ways
+    python benchmarks/sketch2pm_diagnostics.py scale-known --ruleset R --data W/R/test_a   # size known?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
     python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
     python benchmarks/sketch2pm_diagnostics.py --work WORK mirror --ruleset trees   # handedness?
@@ -27,7 +28,11 @@
   shapes drawn different ways (``--data``: folders with train/ and test_a/, e.g. binary and
   grey stroke edges, ``python -m shapefam.sketch2pm.evaluate ... --antialias``), each tested on
   its own test_a; also its error on its own training sketches. A later run with the same
-  training settings adds its rows to the entry's table (``--name``).
+  training settings adds its rows to the entry's table (``--name``). ``--readout coords`` or
+  ``keypoints`` hands the trunk positions (``s2p_diagnostics/readouts.py``).
+* ``scale-known``: the shipped regression branch on held-out sketches, its error as read and
+  with each sketch's lengths (``RuleSet.lengths``) multiplied by the one scale that fits the
+  truth best: how much of the error is the size a sketch fitted to its square cannot show.
 * ``scale-floor``: a sketch is normalized in scale (cropped and fitted to the square), so the
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
@@ -248,6 +253,13 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--name", default="containers")
     p.set_defaults(func=cmd_drawings, key="drawings")
+    p = sub.add_parser("scale-known", help="the regression error if each sketch's scale were known")
+    p.add_argument("--ruleset", choices=("containers", "trees"), default="containers")
+    p.add_argument("--data", required=True, help="a held-out dataset (test_a)")
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--limit", type=int, help="at most this many sketches")
+    p.add_argument("--threads", type=int, default=2)
+    p.set_defaults(func=cmd_scale_known, key="scale_known")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -264,7 +276,7 @@ def main(argv=None) -> None:
         entries = results.setdefault(args.key, {})
         entries[args.name] = merge_drawings(entries.get(args.name), result)
     elif args.key in ("floor", "far_lookalikes", "draw_distance", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
-                    "backends"):   # one entry per rule set (or --name)
+                    "backends", "scale_known"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:
         results[args.key] = result

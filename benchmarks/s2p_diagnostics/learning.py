@@ -246,6 +246,82 @@ def cmd_regression_views(args) -> dict:
     return {"model": model, "data": str(args.data), "sketches": int(len(rows)), "errors": errors}
 
 
+def rescaled_lengths(pred: np.ndarray, true: np.ndarray, mask: np.ndarray, low: np.ndarray,
+                     high: np.ndarray, is_length: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """``pred`` (B, C normalized) with each row's lengths multiplied by the one scale of
+    ``scales`` that brings them nearest ``true`` (mean |difference| over the row's applicable
+    lengths, in range units, clipped to the ranges); the other parameters kept. An oracle: it
+    says how much of the error a known scale would remove."""
+    span = high - low
+    native = low + pred * span                                           # (B, C)
+    moved = np.clip((scales[:, None, None] * native[None] - low) / span, 0.0, 1.0)  # (S, B, C)
+    sel = mask & is_length[None, :]                                      # (B, C)
+    cost = (np.abs(moved - true[None]) * sel[None]).sum(2)               # (S, B)
+    best = moved[np.argmin(cost, axis=0), np.arange(len(pred))]          # (B, C)
+    return np.where(is_length[None, :], best, pred)
+
+
+def cmd_scale_known(args) -> dict:
+    """The shipped regression branch's error on held-out sketches as read, and with each
+    sketch's lengths rescaled by the scale that fits the truth best (``rescaled_lengths``)."""
+    import torch
+
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.train import images_to_input
+
+    torch.set_num_threads(args.threads)
+    rs = get_ruleset(args.ruleset)
+    if not rs.lengths:
+        raise SystemExit(f"{args.ruleset} fixes its scale (no lengths): nothing to rescale")
+    model = args.model or str(common.ROOT / "src" / "shapefam" / "data" / "models" / args.ruleset / "model.pt")
+    pred = SketchPredictor.load(model, backend="torch")
+    ds = SketchDataset(args.data, verify=False)
+    rows = np.arange(min(args.limit or len(ds), len(ds)))
+    outs, ys, ms = [], [], []
+    with torch.inference_mode():
+        for i in range(0, len(rows), 200):
+            b = ds.batch(rows[i:i + 200])
+            x = images_to_input(b["images"], pred.spec.image_size)
+            outs.append(pred.model(x, branches=("regression",)).continuous.numpy().astype(np.float64))
+            ys.append(b["continuous"])
+            ms.append(b["mask"])
+    y, m, out = np.concatenate(ys), np.concatenate(ms).astype(bool), np.concatenate(outs)
+    params = rs.space.continuous
+    low, high = np.array([q.low for q in params]), np.array([q.high for q in params])
+    is_length = np.array([q.name in rs.lengths for q in params])
+    scales = np.exp(np.linspace(np.log(0.5), np.log(2.0), 281))
+    known = np.concatenate([rescaled_lengths(out[i:i + 500], y[i:i + 500], m[i:i + 500], low, high,
+                                             is_length, scales) for i in range(0, len(out), 500)])
+    sel_len = m & is_length[None, :]
+
+    def err(p, sel):
+        return float(np.abs(p - y)[sel].mean())
+
+    res = {"model": model, "data": str(args.data), "sketches": int(len(rows)),
+           "lengths": list(rs.lengths),
+           "as_read": err(out, m), "scale_known": err(known, m),
+           "lengths_as_read": err(out, sel_len), "lengths_scale_known": err(known, sel_len)}
+    print({k: (round(100 * v, 2) if isinstance(v, float) else v) for k, v in res.items()
+           if k not in ("model", "lengths")})
+    return res
+
+
+def _md_scale_known(res: dict) -> list[str]:
+    lines: list[str] = []
+    for r, d in res.get("scale_known", {}).items():
+        lines += [f"## If the drawing's scale were known: {r} (`scale-known`)", "",
+                  f"Model: {d['model']}; the first {d['sketches']} sketches of `{d['data']}`. "
+                  "The regression branch's outputs as read, and with each sketch's lengths "
+                  f"({', '.join(d['lengths'])}) multiplied by the one scale that brings them "
+                  "nearest the truth (an oracle; a sketch fitted to its square shows no size).", "",
+                  "| parameters | as read | scale known |", "|---|---|---|",
+                  f"| all applicable | {_pct(d['as_read'])} | {_pct(d['scale_known'])} |",
+                  f"| the lengths | {_pct(d['lengths_as_read'])} | {_pct(d['lengths_scale_known'])} |", ""]
+    return lines
+
+
 def _md_step_rate(res: dict) -> list[str]:
     lines: list[str] = []
     if "step_rate" in res:
@@ -329,4 +405,5 @@ def _md_ridge(res: dict) -> list[str]:
 
 
 # markdown sections of this theme, in the order they are written
-SECTIONS = [_md_step_rate, _md_data_size, _md_drawings, _md_regression_views, _md_ridge]
+SECTIONS = [_md_step_rate, _md_data_size, _md_drawings, _md_regression_views, _md_scale_known,
+            _md_ridge]

@@ -318,3 +318,50 @@ def test_drawings_with_a_positional_readout_is_a_row_of_its_own(bench, tmp_path,
     merged = bench.merge_drawings(plain, other)
     assert len(merged["runs"]) == 2
     assert bench.READOUT_NAMES[readout] in bench.markdown({"drawings": {"toy": merged}})
+
+
+def test_rescaled_lengths_undo_one_common_scale_and_keep_the_rest(bench):
+    low, high = np.array([1.0, 0.5, 0.0]), np.array([3.0, 1.5, 10.0])
+    is_length = np.array([True, True, False])
+    true = np.array([[0.5, 0.4, 0.3]])                      # native 2.0, 0.9, 3.0
+    native = low + true * (high - low)
+    pred = (native * np.array([1.2, 1.2, 1.0]) - low) / (high - low)   # lengths 20 % too large
+    pred[0, 2] = 0.7                                        # a wrong non-length, kept
+    scales = np.exp(np.linspace(np.log(0.5), np.log(2.0), 2001))
+    out = bench.rescaled_lengths(pred, true, np.ones_like(true, bool), low, high, is_length, scales)
+    np.testing.assert_allclose(out[0, :2], true[0, :2], atol=2e-3)
+    assert out[0, 2] == 0.7
+    # lengths that do not apply neither choose the scale nor stop it applying to the others
+    mask = np.array([[True, False, True]])
+    odd = pred.copy()
+    odd[0, 1] = 0.0
+    out = bench.rescaled_lengths(odd, true, mask, low, high, is_length, scales)
+    assert abs(out[0, 0] - true[0, 0]) < 2e-3
+    text = bench.markdown({"scale_known": {"containers": {
+        "model": "m.pt", "data": "d", "sketches": 10, "lengths": ["height"], "as_read": 0.13,
+        "scale_known": 0.118, "lengths_as_read": 0.135, "lengths_scale_known": 0.11}}})
+    assert "| all applicable | 13.0% | 11.8% |" in text
+
+
+def test_scale_known_reads_as_the_plain_error_and_never_worse_on_the_lengths(bench, toy_data, tmp_path,
+                                                                             monkeypatch):
+    import types
+
+    import shapefam.procedural as procedural
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.losses import regression_error
+    from shapefam.sketch2pm.predict import SketchPredictor
+
+    model, _ = _toy_network_and_work(toy_data, tmp_path)
+    params = [types.SimpleNamespace(name=n, low=lo, high=hi)
+              for n, lo, hi in (("size", 0.5, 2.0), ("offset", -1.0, 1.0), ("aspect", 0.2, 1.0))]
+    toy = types.SimpleNamespace(lengths=("size", "aspect"), space=types.SimpleNamespace(continuous=params))
+    monkeypatch.setattr(procedural, "get_ruleset", lambda name: toy)
+    res = bench.cmd_scale_known(argparse.Namespace(ruleset="toy", model=str(model), data=str(toy_data),
+                                                   limit=20, threads=1))
+    b = SketchDataset(toy_data).batch(np.arange(20))
+    plain = SketchPredictor.load(model, backend="torch", preprocess=False).predict_batch(list(b["images"]))
+    want = regression_error(np.stack([p.continuous for p in plain]), b["continuous"], b["mask"])
+    assert res["sketches"] == 20 and res["as_read"] == pytest.approx(want, abs=1e-5)
+    assert res["lengths_scale_known"] <= res["lengths_as_read"] + 1e-12  # the scale 1 is a choice
+    assert "If the drawing's scale were known: toy" in bench.markdown({"scale_known": {"toy": res}})
