@@ -463,3 +463,17 @@ def test_suggest_with_refine_matches_the_library(client, untrained_suggesters):
     assert up.status_code == 200, up.text
     _assert_error(client.post("/api/suggest", json=dict(body, refine=50)), 400, "refine")
     _assert_error(client.post("/api/suggest", json=dict(body, ruleset="trees")), 400, "refiner")
+
+
+def test_a_large_jpeg_upload_is_read_as_the_library_reads_the_file(client, untrained_suggesters, tmp_path):
+    # a photo-sized JPEG is decoded at its decoder's reduced scale, in the app as from a file
+    img = rasterize_strokes([np.asarray(s, float) * 6 for s in STROKES], (CANVAS[0] * 6, CANVAS[1] * 6), 18.0)
+    path = tmp_path / "photo.jpg"
+    Image.fromarray(img).save(path, quality=90)
+    res = client.post("/api/suggest", data={"ruleset": "jewelry", "k": "2"},
+                      files={"image": ("photo.jpg", path.read_bytes(), "image/jpeg")})
+    assert res.status_code == 200, res.text
+    direct = untrained_suggesters["jewelry"].suggest(path, k=2)
+    for g, d in zip(res.json()["suggestions"], direct):
+        assert g["discrete"] == d.discrete and g["params"] == pytest.approx(d.params)
+        assert g["probability"] == pytest.approx(d.probability)

@@ -67,10 +67,8 @@ def _load(source, max_side: int | None, keep_uint8: bool = False) -> tuple[np.nd
                 source = io.BytesIO(source)
             img = source if isinstance(source, Image.Image) else Image.open(source)
             full_side = max(img.size)
-            if max_side is not None and img.format == "JPEG" and max(img.size) > max_side:
-                # the decoder's own downscaling (by 2, 4 or 8), to no less than max_side
-                f = max_side / max(img.size)
-                img.draft(img.mode, (int(np.ceil(img.size[0] * f)), int(np.ceil(img.size[1] * f))))
+            if max_side is not None:
+                draft_jpeg(img, max_side)
             img.load()
             if img.mode in ("RGBA", "LA", "PA") or (img.mode == "P" and "transparency" in img.info):
                 img = img.convert("RGBA")
@@ -105,6 +103,22 @@ def _load(source, max_side: int | None, keep_uint8: bool = False) -> tuple[np.nd
     if not np.isfinite(arr).all():
         raise InputError("image contains NaN or inf", path=path, field="image")
     return arr, full_side
+
+
+def input_bound(size: int) -> int:
+    """The longest side :func:`preprocess_sketch` reads an input at for an output of ``size``:
+    larger inputs are area-reduced first."""
+    return max(INPUT_SIDE_PER_OUTPUT * int(size), UNBOUNDED_SIDE)
+
+
+def draft_jpeg(img: Image.Image, max_side: int) -> None:
+    """Ask a not yet decoded JPEG's decoder for its own reduced scale (by 2, 4 or 8) where the
+    image is larger than ``max_side``, keeping its longer side above ``max_side`` (so it is
+    still reduced, and treated as a photo, the same way whoever decodes it). Decoding a
+    12-megapixel JPEG at half scale takes half the time. Any other image: nothing."""
+    if img.format == "JPEG" and max(img.size) > max_side:
+        f = (max_side + 1) / max(img.size)
+        img.draft(img.mode, (int(np.ceil(img.size[0] * f)), int(np.ceil(img.size[1] * f))))
 
 
 def _reduced(gray: np.ndarray, max_side: int) -> np.ndarray:
@@ -268,7 +282,7 @@ def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = D
     """
     if size < 8:
         raise InputError(f"size must be at least 8, got {size}", field="size")
-    cap = max(INPUT_SIDE_PER_OUTPUT * size, UNBOUNDED_SIDE)
+    cap = input_bound(size)
     gray, input_side = _load(source, cap if bound_input else None, keep_uint8=True)
     ink = ink_mask(gray)
     # 1) skeleton at a working resolution (a few times the output) so the bounding box is

@@ -17,6 +17,7 @@ from pydantic import ValidationError
 
 from shapefam.errors import InputError
 from shapefam.sketch2pm.fit import fit_recommended
+from shapefam.sketch2pm.preprocess import draft_jpeg, input_bound
 from shapefam.sketch2pm.suggest import rasterize_strokes
 from shapefam.web.context import WebContext
 from shapefam.web.errors import NotFound, validation_error
@@ -129,7 +130,10 @@ def _check_fit(fit: int, ctx: WebContext) -> None:
                          field="fit")
 
 
-def _decode_image(data: bytes, ctx: WebContext) -> Image.Image:
+def _decode_image(data: bytes, ctx: WebContext, max_side: int | None = None) -> Image.Image:
+    """The upload as a decoded image; a JPEG larger than ``max_side`` (the side the network's
+    preprocessing reads at, ``input_bound``) decoded at its decoder's reduced scale, as
+    ``shapefam suggest photo.jpg`` decodes it."""
     if not data:
         raise InputError("the uploaded image is empty", field="image")
     try:
@@ -141,6 +145,8 @@ def _decode_image(data: bytes, ctx: WebContext) -> Image.Image:
     side = ctx.settings.max_image_side
     if img.width > side or img.height > side:  # checked from the header, before decoding pixels
         raise InputError(f"image is {img.width}x{img.height}; at most {side} pixels a side", field="image")
+    if max_side is not None:
+        draft_jpeg(img, max_side)
     try:
         img.load()
     except (OSError, ValueError, Image.DecompressionBombError) as exc:
@@ -221,7 +227,7 @@ async def suggest(request: Request):
         if kind == "strokes":  # fit and refine compare drawings: they need the sketch as an image
             image = rasterize_strokes(kw["strokes"], kw["canvas_size"], kw["stroke_width"])
         else:
-            image = _decode_image(kw["data"], ctx)
+            image = _decode_image(kw["data"], ctx, input_bound(sug.predictor.spec.image_size))
         result = sug.suggest(image, k=kw["k"])
         if kw["refine"]:  # (the ray caster: pool threads cannot use the EGL context, below)
             result = sug.refine(image, result, kw["refine"], backend="embree")
