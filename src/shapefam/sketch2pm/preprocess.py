@@ -1,9 +1,9 @@
 """Bring a real sketch (any size, colour, stroke width, position) to the network's format.
 
 Steps: grayscale (alpha composited on white; a photo-sized input area-reduced first) -> ink mask
-(Otsu threshold; the majority class is paper, so white-on-black drawings work too) -> crop to the ink's bounding box -> pad to a square
-with a margin -> resize to ``size`` -> thin strokes to a one-pixel skeleton (Zhang-Suen) ->
-dilate to a standard width. The result follows the dataset convention: ``(size, size)`` uint8,
+(Otsu threshold; the majority class is paper, so white-on-black drawings work too) -> crop to
+the ink's bounding box -> pad to a square with a margin -> resize to ``size`` -> thin strokes to
+a one-pixel skeleton (Zhang-Suen) -> dilate to a standard width. The result follows the dataset convention: ``(size, size)`` uint8,
 255 paper, 0 ink. Synthetic training drawings should go through :func:`normalize_strokes` with the
 same width so both look alike to the network.
 """
@@ -30,7 +30,7 @@ THIN_PEN_CORE = 0.05
 # factor before its ink is found: its strokes are read at about the working resolution (four
 # times the output side) anyway, and a 3000 px photo took 0.1 s to prepare at full size
 # (measured: its prepared strokes lie within a tenth of a pixel of those read at full size).
-# Anything up to the second (a web canvas, a scan) prepares exactly as it always did.
+# An input no larger than UNBOUNDED_SIDE (a web canvas, a scan) prepares exactly as it always did.
 INPUT_SIDE_PER_OUTPUT = 4
 UNBOUNDED_SIDE = 1024
 # strokes wider than this (pixels at the working resolution) are thinned at a coarser one
@@ -272,8 +272,8 @@ def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = D
         ``UNBOUNDED_SIDE`` before finding its ink, and thin its strokes where they are still
         wider than ``THICK_STROKE`` working pixels at a coarser side (:func:`_thin_enough`).
         Every synthetic drawing and the TU-Berlin sketches are smaller and prepare exactly as
-        without it. False: read a large input at full size, as before 2026-12-24 (5-9x slower
-        for a 3000 px photo; kept to measure the bound against).
+        without it. False: read a large input at full size, as before 2026-12-24 (3.5-4.5x
+        slower for a 3000 px photo; kept to measure the bound against).
 
     Returns
     -------
