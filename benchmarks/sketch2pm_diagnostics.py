@@ -133,6 +133,8 @@ def main(argv=None) -> None:
     p = sub.add_parser("data-size")
     p.add_argument("--sizes", type=int, nargs="+", default=[2000, 6160])
     p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--name", help="an entry of its own (default: the one data-size table)")
     p.set_defaults(func=cmd_data_size, key="data_size")
     p = sub.add_parser("lookalikes")
     p.add_argument("--ruleset", default="jewelry")
@@ -272,7 +274,9 @@ def main(argv=None) -> None:
     results = _load()  # read after the (long) measurement: another run may have saved meanwhile
     if args.key == "draw_distance" and args.ruleset is None:
         args.ruleset = result["ruleset"]
-    if args.key == "drawings":
+    if args.key == "data_size" and getattr(args, "name", None):
+        results.setdefault("data_size_named", {})[args.name] = result
+    elif args.key == "drawings":
         entries = results.setdefault(args.key, {})
         entries[args.name] = merge_drawings(entries.get(args.name), result)
     elif args.key in ("floor", "far_lookalikes", "draw_distance", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",

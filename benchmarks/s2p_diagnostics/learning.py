@@ -108,7 +108,7 @@ def cmd_data_size(args) -> dict:
 
     from shapefam.sketch.shards import SketchDataset
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(getattr(args, "threads", 1))
     w = Path(args.work) / "containers"
     tr, te = SketchDataset(w / "train"), SketchDataset(w / "test_a")
     xt, yt, mt = _tensors(te, 500)
@@ -124,7 +124,13 @@ def cmd_data_size(args) -> dict:
         _fit(model, x, y, m, steps=args.steps, batch=32, lr=5e-4, one_cycle=True, every=every)
         runs.append({"train_sketches": len(x), "curve": curve})
         print(f"{len(x)} sketches: test error {100 * curve[-1][1]:.1f}% after {args.steps} steps")
-    return {"steps": args.steps, "test_sketches": len(xt), "runs": runs}
+    return {"steps": args.steps, "test_sketches": len(xt), "runs": runs, "work": str(args.work)}
+
+
+def power_law(sizes, errors) -> tuple[float, float]:
+    """``(a, b)`` of ``error = a * sizes ** -b`` through the points (least squares in logs)."""
+    b, log_a = np.polyfit(np.log(np.asarray(sizes, float)), np.log(np.asarray(errors, float)), 1)
+    return float(np.exp(log_a)), float(-b)
 
 
 def cmd_drawings(args) -> dict:
@@ -335,6 +341,13 @@ def _md_step_rate(res: dict) -> list[str]:
     return lines
 
 
+def _data_size_table(s: dict) -> list[str]:
+    return (["| training sketches | " + " | ".join(f"step {c[0]}" for c in s["runs"][0]["curve"]) + " |",
+             "|---|" + "---|" * len(s["runs"][0]["curve"])]
+            + [f"| {r['train_sketches']} | " + " | ".join(_pct(c[1]) for c in r["curve"]) + " |"
+               for r in s["runs"]])
+
+
 def _md_data_size(res: dict) -> list[str]:
     lines: list[str] = []
     if "data_size" in res:
@@ -342,10 +355,16 @@ def _md_data_size(res: dict) -> list[str]:
         lines += ["## More training sketches, less regression error? (`data-size`)", "",
                   f"Containers regression trunk alone, from scratch, no dropout or augmentation; "
                   f"mean regression error on {s['test_sketches']} test (a) sketches.", "",
-                  "| training sketches | " + " | ".join(f"step {c[0]}" for c in s["runs"][0]["curve"]) + " |",
-                  "|---|" + "---|" * len(s["runs"][0]["curve"])]
-        lines += [f"| {r['train_sketches']} | " + " | ".join(_pct(c[1]) for c in r["curve"]) + " |"
-                  for r in s["runs"]]
+                  *_data_size_table(s), ""]
+    for name, s in res.get("data_size_named", {}).items():
+        lines += [f"## More training sketches, less regression error? {name} (`data-size --name`)", "",
+                  f"The same measurement on `{s['work']}`, {s['steps']} steps; mean regression "
+                  f"error on {s['test_sketches']} test (a) sketches.", "", *_data_size_table(s)]
+        if len(s["runs"]) > 1:
+            a, b = power_law([r["train_sketches"] for r in s["runs"]], [r["curve"][-1][1] for r in s["runs"]])
+            lines += ["", f"A power law through the last column: error = {a:.3g} N^-{b:.3f}; "
+                      f"at that rate 1.5 % would take {(a / 0.015) ** (1 / b):.2g} training sketches "
+                      "(an extrapolation, blind to any floor)."]
         lines.append("")
     return lines
 

@@ -365,3 +365,15 @@ def test_scale_known_reads_as_the_plain_error_and_never_worse_on_the_lengths(ben
     assert res["sketches"] == 20 and res["as_read"] == pytest.approx(want, abs=1e-5)
     assert res["lengths_scale_known"] <= res["lengths_as_read"] + 1e-12  # the scale 1 is a choice
     assert "If the drawing's scale were known: toy" in bench.markdown({"scale_known": {"toy": res}})
+
+
+def test_a_named_data_size_entry_gets_its_table_and_power_law(bench):
+    a, b = bench.power_law([1000, 4000], [0.2, 0.1])
+    assert b == pytest.approx(0.5) and a * 1000 ** -b == pytest.approx(0.2)
+    runs = [{"train_sketches": 1000, "curve": [[10, 0.3], [20, 0.2]]},
+            {"train_sketches": 4000, "curve": [[10, 0.25], [20, 0.1]]}]
+    text = bench.markdown({"data_size_named": {"big": {"steps": 20, "test_sketches": 5, "runs": runs,
+                                                        "work": "W"}}})
+    assert "less regression error? big (`data-size --name`)" in text and "| 4000 | 25.0% | 10.0% |" in text
+    # error = 6.32 N^-0.5 reaches 1.5 % at (6.32 / 0.015) ** 2 = 1.8e5 sketches
+    assert "1.8e+05 training sketches" in text
