@@ -275,7 +275,8 @@ def main(argv=None) -> None:
     if args.key == "draw_distance" and args.ruleset is None:
         args.ruleset = result["ruleset"]
     if args.key == "data_size" and getattr(args, "name", None):
-        results.setdefault("data_size_named", {})[args.name] = result
+        entries = results.setdefault("data_size_named", {})
+        entries[args.name] = merge_data_size(entries.get(args.name), result)
     elif args.key == "drawings":
         entries = results.setdefault(args.key, {})
         entries[args.name] = merge_drawings(entries.get(args.name), result)

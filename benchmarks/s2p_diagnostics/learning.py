@@ -122,9 +122,22 @@ def cmd_data_size(args) -> dict:
                 curve.append([step, _error(model, xt, yt, mt)])
 
         _fit(model, x, y, m, steps=args.steps, batch=32, lr=5e-4, one_cycle=True, every=every)
-        runs.append({"train_sketches": len(x), "curve": curve})
+        runs.append({"train_sketches": len(x), "curve": curve, "steps": args.steps})
         print(f"{len(x)} sketches: test error {100 * curve[-1][1]:.1f}% after {args.steps} steps")
     return {"steps": args.steps, "test_sketches": len(xt), "runs": runs, "work": str(args.work)}
+
+
+def merge_data_size(before: dict | None, new: dict) -> dict:
+    """A named ``data-size`` entry with ``new``'s runs added to ``before``'s (a larger set
+    measured later, perhaps for more steps; a size measured again replaces its row), sorted by
+    size; only entries tested on the same number of test sketches merge."""
+    if not before or before.get("test_sketches") != new.get("test_sketches"):
+        return new
+    sizes = {r["train_sketches"] for r in new["runs"]}
+    kept = [dict(r, steps=r.get("steps", before["steps"]), work=r.get("work", before.get("work")))
+            for r in before["runs"] if r["train_sketches"] not in sizes]
+    runs = kept + [dict(r, work=new.get("work")) for r in new["runs"]]
+    return dict(new, runs=sorted(runs, key=lambda r: r["train_sketches"]))
 
 
 def power_law(sizes, errors) -> tuple[float, float]:
@@ -358,11 +371,16 @@ def _md_data_size(res: dict) -> list[str]:
                   *_data_size_table(s), ""]
     for name, s in res.get("data_size_named", {}).items():
         lines += [f"## More training sketches, less regression error? {name} (`data-size --name`)", "",
-                  f"The same measurement on `{s['work']}`, {s['steps']} steps; mean regression "
-                  f"error on {s['test_sketches']} test (a) sketches.", "", *_data_size_table(s)]
+                  "The same measurement, each size run on its own (its WORK and steps in the "
+                  "row; the first N training sketches of one set drawn in one order); mean "
+                  f"regression error on the first {s['test_sketches']} test (a) sketches.", "",
+                  "| training sketches | steps | WORK | test error at the end | lowest along the way |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {r['train_sketches']} | {r.get('steps', s['steps'])} | `{r.get('work', s.get('work'))}` | "
+                  f"{_pct(r['curve'][-1][1])} | {_pct(min(c[1] for c in r['curve']))} |" for r in s["runs"]]
         if len(s["runs"]) > 1:
             a, b = power_law([r["train_sketches"] for r in s["runs"]], [r["curve"][-1][1] for r in s["runs"]])
-            lines += ["", f"A power law through the last column: error = {a:.3g} N^-{b:.3f}; "
+            lines += ["", f"A power law through the errors at the end: error = {a:.3g} N^-{b:.3f}; "
                       f"at that rate 1.5 % would take {(a / 0.015) ** (1 / b):.2g} training sketches "
                       "(an extrapolation, blind to any floor)."]
         lines.append("")

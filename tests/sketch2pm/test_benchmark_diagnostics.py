@@ -374,6 +374,19 @@ def test_a_named_data_size_entry_gets_its_table_and_power_law(bench):
             {"train_sketches": 4000, "curve": [[10, 0.25], [20, 0.1]]}]
     text = bench.markdown({"data_size_named": {"big": {"steps": 20, "test_sketches": 5, "runs": runs,
                                                         "work": "W"}}})
-    assert "less regression error? big (`data-size --name`)" in text and "| 4000 | 25.0% | 10.0% |" in text
+    assert "less regression error? big (`data-size --name`)" in text and "| 4000 | 20 | `W` | 10.0% | 10.0% |" in text
     # error = 6.32 N^-0.5 reaches 1.5 % at (6.32 / 0.015) ** 2 = 1.8e5 sketches
     assert "1.8e+05 training sketches" in text
+
+
+def test_a_larger_set_measured_later_joins_the_named_entry(bench):
+    before = {"steps": 20, "test_sketches": 5, "work": "A",
+              "runs": [{"train_sketches": 1000, "curve": [[20, 0.3]]}, {"train_sketches": 4000, "curve": [[20, 0.2]]}]}
+    new = {"steps": 40, "test_sketches": 5, "work": "B",
+           "runs": [{"train_sketches": 16000, "curve": [[40, 0.1]], "steps": 40},
+                    {"train_sketches": 4000, "curve": [[40, 0.15]], "steps": 40}]}
+    merged = bench.merge_data_size(before, new)
+    assert [(r["train_sketches"], r["steps"], r["work"]) for r in merged["runs"]] == \
+        [(1000, 20, "A"), (4000, 40, "B"), (16000, 40, "B")]
+    assert bench.merge_data_size(before, dict(new, test_sketches=9)) == dict(new, test_sketches=9)
+    assert "| 1000 | 20 | `A` | 30.0% | 30.0% |" in bench.markdown({"data_size_named": {"x": merged}})
