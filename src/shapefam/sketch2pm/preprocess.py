@@ -287,8 +287,7 @@ def preprocess_sketch(source, size: int = DEFAULT_SIZE, *, stroke_width: int = D
     ink = ink_mask(gray)
     # 1) skeleton at a working resolution (a few times the output) so the bounding box is
     #    that of the stroke centres: a thick and a thin drawing of one shape crop alike
-    square = crop_to_square(ink, 0.02)
-    ink = _shrink(square, 4 * size)
+    ink = _shrink(crop_to_square(ink, 0.02), 4 * size)
     if bound_input and input_side > cap:  # a photo (never a synthetic or TU-Berlin drawing)
         ink = _thin_enough(ink, size)
     skel = zhang_suen_thin(ink)
