@@ -232,20 +232,31 @@ REGRESSION_VIEWS = {"as drawn": [(0.0, 1.0)],
                     "both": [(0.0, 1.0), (3.0, 1.0), (-3.0, 1.0), (0.0, 1.05), (0.0, 0.95)]}
 
 
+def _model_and_sketches(args):
+    """``--model`` (default: the rule set's shipped network) in torch, ``--data`` and the rows
+    of it to read (the first ``--limit``)."""
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.predict import SketchPredictor
+
+    model = args.model or str(common.ROOT / "src" / "shapefam" / "data" / "models" / args.ruleset / "model.pt")
+    ds = SketchDataset(args.data, verify=False)
+    return (model, SketchPredictor.load(model, backend="torch"), ds,
+            np.arange(min(args.limit or len(ds), len(ds))))
+
+
+def _model_intro(d: dict) -> str:
+    return f"Model: {d['model']}; the first {d['sketches']} sketches of `{d['data']}`"
+
+
 def cmd_regression_views(args) -> dict:
     """The regression branch's outputs averaged over turned and zoomed copies of each sketch
     (the warps of ``shapefam.sketch2pm.views``): the regression error of each set of views."""
     import torch
 
-    from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.predict import SketchPredictor
     from shapefam.sketch2pm.train import images_to_input
     from shapefam.sketch2pm.views import warp_batch
 
-    model = args.model or str(common.ROOT / "src" / "shapefam" / "data" / "models" / args.ruleset / "model.pt")
-    pred = SketchPredictor.load(model, backend="torch")
-    ds = SketchDataset(args.data, verify=False)
-    rows = np.arange(min(args.limit or len(ds), len(ds)))
+    model, pred, ds, rows = _model_and_sketches(args)
     warps = sorted({w for v in REGRESSION_VIEWS.values() for w in v})
     outs = {k: [] for k in REGRESSION_VIEWS}
     ys, ms = [], []
@@ -286,18 +297,13 @@ def cmd_scale_known(args) -> dict:
     import torch
 
     from shapefam.procedural import get_ruleset
-    from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.predict import SketchPredictor
     from shapefam.sketch2pm.train import images_to_input
 
     torch.set_num_threads(args.threads)
     rs = get_ruleset(args.ruleset)
     if not rs.lengths:
         raise SystemExit(f"{args.ruleset} fixes its scale (no lengths): nothing to rescale")
-    model = args.model or str(common.ROOT / "src" / "shapefam" / "data" / "models" / args.ruleset / "model.pt")
-    pred = SketchPredictor.load(model, backend="torch")
-    ds = SketchDataset(args.data, verify=False)
-    rows = np.arange(min(args.limit or len(ds), len(ds)))
+    model, pred, ds, rows = _model_and_sketches(args)
     outs, ys, ms = [], [], []
     with torch.inference_mode():
         for i in range(0, len(rows), 200):
@@ -331,8 +337,7 @@ def _md_scale_known(res: dict) -> list[str]:
     lines: list[str] = []
     for r, d in res.get("scale_known", {}).items():
         lines += [f"## If the drawing's scale were known: {r} (`scale-known`)", "",
-                  f"Model: {d['model']}; the first {d['sketches']} sketches of `{d['data']}`. "
-                  "The regression branch's outputs as read, and with each sketch's lengths "
+                  f"{_model_intro(d)}. The regression branch's outputs as read, and with each sketch's lengths "
                   f"({', '.join(d['lengths'])}) multiplied by the one scale that brings them "
                   "nearest the truth (an oracle; a sketch fitted to its square shows no size).", "",
                   "| parameters | as read | scale known |", "|---|---|---|",
@@ -420,8 +425,7 @@ def _md_regression_views(res: dict) -> list[str]:
     lines: list[str] = []
     for r, d in res.get("regression_views", {}).items():
         lines += [f"## The regression branch over turned and zoomed copies, {r} (`regression-views`)", "",
-                  f"Model: {d['model']}; the first {d['sketches']} sketches of `{d['data']}`; the "
-                  "continuous outputs of each set of views averaged.", "",
+                  f"{_model_intro(d)}; the continuous outputs of each set of views averaged.", "",
                   "| views | regression error |", "|---|---|"]
         lines += [f"| {k} | {v:.2%} |" for k, v in d["errors"].items()]
         lines.append("")
