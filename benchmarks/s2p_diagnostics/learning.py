@@ -337,9 +337,10 @@ def _md_scale_known(res: dict) -> list[str]:
     lines: list[str] = []
     for r, d in res.get("scale_known", {}).items():
         lines += [f"## If the drawing's scale were known: {r} (`scale-known`)", "",
-                  f"{_model_intro(d)}. The regression branch's outputs as read, and with each sketch's lengths "
-                  f"({', '.join(d['lengths'])}) multiplied by the one scale that brings them "
-                  "nearest the truth (an oracle; a sketch fitted to its square shows no size).", "",
+                  f"{_model_intro(d)}. The regression branch's outputs as read, and with each "
+                  f"sketch's lengths ({', '.join(d['lengths'])}) multiplied by the one scale that "
+                  "brings them nearest the truth (an oracle; a sketch fitted to its square shows "
+                  "no size).", "",
                   "| parameters | as read | scale known |", "|---|---|---|",
                   f"| all applicable | {_pct(d['as_read'])} | {_pct(d['scale_known'])} |",
                   f"| the lengths | {_pct(d['lengths_as_read'])} | {_pct(d['lengths_scale_known'])} |", ""]

@@ -3,9 +3,9 @@
 Steps: grayscale (alpha composited on white; a photo-sized input area-reduced first) -> ink mask
 (Otsu threshold; the majority class is paper, so white-on-black drawings work too) -> crop to
 the ink's bounding box -> pad to a square with a margin -> resize to ``size`` -> thin strokes to
-a one-pixel skeleton (Zhang-Suen) -> dilate to a standard width. The result follows the dataset convention: ``(size, size)`` uint8,
-255 paper, 0 ink. Synthetic training drawings should go through :func:`normalize_strokes` with the
-same width so both look alike to the network.
+a one-pixel skeleton (Zhang-Suen) -> dilate to a standard width. The result follows the dataset
+convention: ``(size, size)`` uint8, 255 paper, 0 ink. Synthetic training drawings should go
+through :func:`normalize_strokes` with the same width so both look alike to the network.
 """
 from __future__ import annotations
 
