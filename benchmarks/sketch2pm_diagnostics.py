@@ -1,4 +1,4 @@
-"""What limits the sketch -> parameters accuracy? Sixteen measurements.
+"""What limits the sketch -> parameters accuracy? Seventeen measurements.
 
     python benchmarks/sketch2pm_diagnostics.py --work WORK step-rate   # can the branch fit at all?
     python benchmarks/sketch2pm_diagnostics.py --work WORK ridge       # a linear model on pixels
@@ -11,6 +11,7 @@
     python benchmarks/sketch2pm_diagnostics.py --work WORK data-size   # more sketches, less error?
     python benchmarks/sketch2pm_diagnostics.py drawings --data W1 W2   # same shapes, drawn two ways
     python benchmarks/sketch2pm_diagnostics.py scale-known --ruleset R --data W/R/test_a   # size known?
+    python benchmarks/sketch2pm_diagnostics.py error-readings --ruleset R --data W/R/test_a   # "relative"?
     python benchmarks/sketch2pm_diagnostics.py lookalikes --ruleset jewelry   # can a drawing show the class?
     python benchmarks/sketch2pm_diagnostics.py --work WORK confusions --ruleset trees   # which classes?
     python benchmarks/sketch2pm_diagnostics.py --work WORK mirror --ruleset trees   # handedness?
@@ -33,6 +34,9 @@
 * ``scale-known``: the shipped regression branch on held-out sketches, its error as read and
   with each sketch's lengths (``RuleSet.lengths``) multiplied by the one scale that fits the
   truth best: how much of the error is the size a sketch fitted to its square cannot show.
+* ``error-readings``: the shipped regression branch's held-out error read three ways: relative
+  to each parameter's range (ours), to the reference value (the thesis's wording), and to the
+  two values' mean magnitude; pooled and per parameter.
 * ``scale-floor``: a sketch is normalized in scale (cropped and fitted to the square), so the
   overall size of a container is unknown. An oracle that knows every ratio of the length
   parameters and picks the posterior-median scale under the uniform prior still errs by this
@@ -262,6 +266,13 @@ def main(argv=None) -> None:
     p.add_argument("--limit", type=int, help="at most this many sketches")
     p.add_argument("--threads", type=int, default=2)
     p.set_defaults(func=cmd_scale_known, key="scale_known")
+    p = sub.add_parser("error-readings", help="the regression error relative to range, value, both")
+    p.add_argument("--ruleset", choices=("containers", "jewelry", "trees"), default="containers")
+    p.add_argument("--data", required=True, help="a held-out dataset (test_a)")
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--limit", type=int, help="at most this many sketches")
+    p.add_argument("--threads", type=int, default=2)
+    p.set_defaults(func=cmd_error_readings, key="error_readings")
     p = sub.add_parser("scale-floor")
     p.add_argument("--shapes", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
@@ -281,7 +292,7 @@ def main(argv=None) -> None:
         entries = results.setdefault(args.key, {})
         entries[args.name] = merge_drawings(entries.get(args.name), result)
     elif args.key in ("floor", "far_lookalikes", "draw_distance", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
-                    "backends", "scale_known"):   # one entry per rule set (or --name)
+                    "backends", "scale_known", "error_readings"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:
         results[args.key] = result

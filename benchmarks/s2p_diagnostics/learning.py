@@ -291,18 +291,14 @@ def rescaled_lengths(pred: np.ndarray, true: np.ndarray, mask: np.ndarray, low: 
     return np.where(is_length[None, :], best, pred)
 
 
-def cmd_scale_known(args) -> dict:
-    """The shipped regression branch's error on held-out sketches as read, and with each
-    sketch's lengths rescaled by the scale that fits the truth best (``rescaled_lengths``)."""
+def _regression_outputs(args):
+    """The regression branch's normalized outputs on the sketches of ``_model_and_sketches``,
+    with their targets and masks: (model, rows, outputs, targets, applicable)."""
     import torch
 
-    from shapefam.procedural import get_ruleset
     from shapefam.sketch2pm.train import images_to_input
 
     torch.set_num_threads(args.threads)
-    rs = get_ruleset(args.ruleset)
-    if not rs.lengths:
-        raise SystemExit(f"{args.ruleset} fixes its scale (no lengths): nothing to rescale")
     model, pred, ds, rows = _model_and_sketches(args)
     outs, ys, ms = [], [], []
     with torch.inference_mode():
@@ -312,7 +308,18 @@ def cmd_scale_known(args) -> dict:
             outs.append(pred.model(x, branches=("regression",)).continuous.numpy().astype(np.float64))
             ys.append(b["continuous"])
             ms.append(b["mask"])
-    y, m, out = np.concatenate(ys), np.concatenate(ms).astype(bool), np.concatenate(outs)
+    return model, rows, np.concatenate(outs), np.concatenate(ys), np.concatenate(ms).astype(bool)
+
+
+def cmd_scale_known(args) -> dict:
+    """The shipped regression branch's error on held-out sketches as read, and with each
+    sketch's lengths rescaled by the scale that fits the truth best (``rescaled_lengths``)."""
+    from shapefam.procedural import get_ruleset
+
+    rs = get_ruleset(args.ruleset)
+    if not rs.lengths:
+        raise SystemExit(f"{args.ruleset} fixes its scale (no lengths): nothing to rescale")
+    model, rows, out, y, m = _regression_outputs(args)
     params = rs.space.continuous
     low, high = np.array([q.low for q in params]), np.array([q.high for q in params])
     is_length = np.array([q.name in rs.lengths for q in params])
@@ -331,6 +338,63 @@ def cmd_scale_known(args) -> dict:
     print({k: (round(100 * v, 2) if isinstance(v, float) else v) for k, v in res.items()
            if k not in ("model", "lengths")})
     return res
+
+
+def error_readings(pred: np.ndarray, true: np.ndarray, mask: np.ndarray, low: np.ndarray,
+                   high: np.ndarray, near_zero: float = 0.01) -> dict:
+    """Three readings of "the relative difference between the predicted and reference values"
+    (thesis 2.4.2) over the applicable entries of normalized ``pred`` / ``true``: in units of
+    each parameter's range (ours), in units of the reference value (mean over references more
+    than ``near_zero`` of the range away from 0, where it is finite, and median over all), and
+    in units of the two values' mean magnitude (symmetric)."""
+    span = high - low
+    p, t = low + pred * span, low + true * span
+    diff = np.abs(p - t)
+    away = mask & (np.abs(t) > near_zero * span)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        of_value = np.where(diff > 0, diff / np.abs(t), 0.0)   # equal values agree, 0 or not
+        mag = (np.abs(p) + np.abs(t)) / 2
+        symmetric = np.where(mag > 0, diff / mag, 0.0)
+    return {"range": float(np.abs(pred - true)[mask].mean()),
+            "value_mean": float(of_value[away].mean()),
+            "value_median": float(np.median(np.where(mask, of_value, np.nan)[mask])),
+            "value_excluded": float(1 - away.sum() / mask.sum()),
+            "symmetric": float(symmetric[mask].mean())}
+
+
+def cmd_error_readings(args) -> dict:
+    """The shipped regression branch's held-out error under each reading of ``error_readings``,
+    pooled and per parameter: is the 1.5 % target easier under the thesis's wording?"""
+    from shapefam.procedural import get_ruleset
+
+    params = get_ruleset(args.ruleset).space.continuous
+    low, high = np.array([q.low for q in params]), np.array([q.high for q in params])
+    model, rows, out, y, m = _regression_outputs(args)
+    res = {"model": model, "data": str(args.data), "sketches": int(len(rows)),
+           "pooled": error_readings(out, y, m, low, high),
+           "per_parameter": {q.name: error_readings(out[:, [j]], y[:, [j]], m[:, [j]], low[[j]], high[[j]])
+                             for j, q in enumerate(params) if m[:, j].any()}}
+    print({k: round(100 * v, 2) for k, v in res["pooled"].items()})
+    return res
+
+
+def _md_error_readings(res: dict) -> list[str]:
+    lines: list[str] = []
+    for r, d in res.get("error_readings", {}).items():
+        def row(name, e):
+            return (f"| {name} | {_pct(e['range'])} | {_pct(e['value_mean'])} | "
+                    f"{_pct(e['value_median'])} | {_pct(e['symmetric'])} |")
+        lines += [f"## Readings of the regression error: {r} (`error-readings`)", "",
+                  f"{_model_intro(d)}. The thesis reports \"the relative difference between the "
+                  "predicted and reference values\"; relative to each parameter's range (ours), "
+                  "to the reference value (mean over references more than 1 % of the range from "
+                  f"0, {_pct(d['pooled']['value_excluded'])} of the entries left out; and the "
+                  "median of all), or to the two values' mean magnitude (symmetric).", "",
+                  "| parameters | range | reference (mean) | reference (median) | symmetric |",
+                  "|---|---|---|---|---|", row("all applicable", d["pooled"])]
+        lines += [row(k, e) for k, e in d["per_parameter"].items()]
+        lines.append("")
+    return lines
 
 
 def _md_scale_known(res: dict) -> list[str]:
@@ -448,4 +512,4 @@ def _md_ridge(res: dict) -> list[str]:
 
 # markdown sections of this theme, in the order they are written
 SECTIONS = [_md_step_rate, _md_data_size, _md_drawings, _md_regression_views, _md_scale_known,
-            _md_ridge]
+            _md_error_readings, _md_ridge]

@@ -390,3 +390,23 @@ def test_a_larger_set_measured_later_joins_the_named_entry(bench):
         [(1000, 20, "A"), (4000, 40, "B"), (16000, 40, "B")]
     assert bench.merge_data_size(before, dict(new, test_sketches=9)) == dict(new, test_sketches=9)
     assert "| 1000 | 20 | `A` | 30.0% | 30.0% |" in bench.markdown({"data_size_named": {"x": merged}})
+
+
+def test_error_readings_measure_one_difference_against_the_range_the_value_and_both(bench):
+    low, high = np.array([1.0, -1.0]), np.array([3.0, 1.0])
+    true = np.array([[0.5, 0.5], [0.25, 0.75]])     # values 2.0, 0.0 and 1.5, 0.5
+    pred = np.array([[0.75, 0.5], [0.25, 1.0]])     # values 2.5, 0.0 and 1.5, 1.0
+    mask = np.array([[True, True], [True, True]])
+    r = bench.error_readings(pred, true, mask, low, high)
+    assert r["range"] == pytest.approx((0.25 + 0 + 0 + 0.25) / 4)
+    # the reference 0 has no relative difference: left out of the mean, one entry in four
+    assert r["value_excluded"] == pytest.approx(0.25)
+    assert r["value_mean"] == pytest.approx((0.5 / 2.0 + 0 + 0.5 / 0.5) / 3)
+    assert r["value_median"] == pytest.approx(0.125)   # of 0.25, 0 (0 against 0), 0 and 1
+    assert r["symmetric"] == pytest.approx((0.5 / 2.25 + 0 + 0 + 0.5 / 0.75) / 4)  # 0 and 0 agree
+    # a masked entry counts in none of them
+    r2 = bench.error_readings(pred, true, np.array([[True, True], [True, False]]), low, high)
+    assert r2["range"] == pytest.approx(0.25 / 3) and r2["value_mean"] == pytest.approx(0.125)
+    text = bench.markdown({"error_readings": {"toy": {
+        "model": "m.pt", "data": "d", "sketches": 2, "pooled": r, "per_parameter": {"size": r}}}})
+    assert "Readings of the regression error: toy" in text and "| size | 12.5% |" in text
