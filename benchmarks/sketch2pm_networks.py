@@ -1,10 +1,13 @@
 """Speed of the sketch -> parameters networks on this CPU, side by side in one run.
 
     python benchmarks/sketch2pm_networks.py [--threads 2] [--out results.json] [--quick]
+    python benchmarks/sketch2pm_networks.py --regression-sizes 96 128 192 256   # input side
 
 For each backbone and architecture: forward time per sketch at batch 1 (the interactive
 case; median of repeated runs), end-to-end prediction time (preprocessing + network + top-3)
 and training throughput (images/s for forward + backward + step of one branch at batch 64).
+``--regression-sizes`` times instead the compact regression branch alone at batch 1 for each
+input side (what a finer drawing for the regression costs a suggestion).
 """
 from __future__ import annotations
 
@@ -102,6 +105,27 @@ def bench(threads: int = 2, quick: bool = False) -> list[dict]:
     return rows
 
 
+def regression_sizes(sizes, threads: int = 2, quick: bool = False) -> list[dict]:
+    """Forward time at batch 1 of the compact two-branch network's regression branch (the
+    shipped kind, channels-last as shipped) per input side, interleaved as in ``bench``."""
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    models = [(s, build_model(ModelSpec("two_branch", "compact", NUM_CONTINUOUS, DISCRETE, s))
+               .eval().to(memory_format=torch.channels_last)) for s in sizes]
+    times = {s: [] for s in sizes}
+    for r in range((10 if quick else 40) + 2):
+        for s, model in models:
+            x = torch.rand(1, 1, s, s).to(memory_format=torch.channels_last)
+            t = time.perf_counter()
+            with torch.inference_mode():
+                model(x, branches=("regression",))
+            if r >= 2:
+                times[s].append(time.perf_counter() - t)
+    base = statistics.median(times[sizes[0]])
+    return [{"image_size": s, "regression_ms_batch1": 1000 * statistics.median(times[s]),
+             "ratio": statistics.median(times[s]) / base} for s in sizes]
+
+
 def table(rows: list[dict]) -> str:
     head = ("| backbone | arch | input | params (M) | forward ms (batch 1) | predict ms (incl. "
             "preprocess) | train img/s (one branch) |\n|---|---|---|---|---|---|---|")
@@ -116,9 +140,18 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", help="write the rows as JSON here")
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--regression-sizes", type=int, nargs="+",
+                    help="time the compact regression branch alone at these input sides")
     args = ap.parse_args(argv)
-    rows = bench(args.threads, args.quick)
-    print(table(rows))
+    if args.regression_sizes:
+        rows = regression_sizes(args.regression_sizes, args.threads, args.quick)
+        print(f"| input | regression branch ms (batch 1, {args.threads} threads) | "
+              f"x {rows[0]['image_size']} px |\n|---|---|---|")
+        print("\n".join(f"| {r['image_size']} | {r['regression_ms_batch1']:.1f} | {r['ratio']:.2f} |"
+                        for r in rows))
+    else:
+        rows = bench(args.threads, args.quick)
+        print(table(rows))
     if args.out:
         with open(args.out, "w") as fh:
             json.dump({"threads": args.threads, "torch": torch.__version__, "rows": rows}, fh, indent=1)

@@ -357,7 +357,7 @@ def error_readings(pred: np.ndarray, true: np.ndarray, mask: np.ndarray, low: np
         symmetric = np.where(mag > 0, diff / mag, 0.0)
     return {"range": float(np.abs(pred - true)[mask].mean()),
             "value_mean": float(of_value[away].mean()),
-            "value_median": float(np.median(np.where(mask, of_value, np.nan)[mask])),
+            "value_median": float(np.median(of_value[mask])),
             "value_excluded": float(1 - away.sum() / mask.sum()),
             "symmetric": float(symmetric[mask].mean())}
 
