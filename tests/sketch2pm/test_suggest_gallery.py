@@ -23,10 +23,19 @@ def test_bundled_examples_cover_every_rule_set():
     assert all(len(v) >= 2 for v in ex.values())
 
 
-def test_sketch_row_layout():
-    row = sketch_row(np.zeros((50, 80), np.uint8), [np.zeros((10, 10), np.uint8)] * 3,
-                     [np.full((20, 20), 128, np.uint8)] * 3, ["a", "b", "c"])
-    assert row.shape == (320, 640, 3)
+def test_sketch_row_layout_puts_each_label_on_paper_above_its_drawing():
+    from shapefam.sketch2pm.human_gallery import TILE, _label_height
+
+    white = np.full((40, 40), 255, np.uint8)
+    labels = ["1. 0.90+vase+rods", "2. 0.05+jar+panels", "3. 0.01+bowl+solid"]
+    row = sketch_row(white, [white] * 3, [np.full((20, 20), 128, np.uint8)] * 3, labels)
+    band = max(_label_height(t) for t in labels)
+    assert band > _label_height("sketch")          # three lines need more paper than one
+    assert row.shape == (2 * TILE + band, 4 * TILE, 3)
+    inside = row[band:band + TILE - 1, :, :]        # the drawings' tiles, under the labels
+    assert (inside[:, [c for c in range(4 * TILE) if c % TILE], :] == 255).all()  # no label ink
+    heads = row[:band]
+    assert all((heads[:, i * TILE + 1:(i + 1) * TILE] != 255).any() for i in range(4))
 
 
 def test_a_long_suggestion_label_is_never_cut_off():

@@ -69,31 +69,51 @@ def _tile(img: np.ndarray, size: int = TILE) -> np.ndarray:
     return out
 
 
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def _label_layout(text: str, width: int) -> tuple[list[str], float, int]:
+    """The lines of ``text`` (one per ``+``-joined value), the font scale that fits the longest
+    into ``width`` and the line step in pixels."""
+    lines = text.split("+")
+    scale = 0.4
+    widest = max(cv2.getTextSize(line, _FONT, scale, 1)[0][0] for line in lines)
+    scale *= min(1.0, (width - 8) / max(widest, 1))
+    step = max(8, int(round(cv2.getTextSize("Ag", _FONT, scale, 1)[0][1] * 1.6)))
+    return lines, scale, step
+
+
+def _label_height(text: str, width: int = TILE) -> int:
+    """Rows of paper a label needs above a tile."""
+    lines, _, step = _label_layout(text, width)
+    return 14 + (len(lines) - 1) * step + 6
+
+
 def _label(tile: np.ndarray, text: str) -> np.ndarray:
     """``text`` in the tile's top-left corner, one line per ``+``-joined value (a suggestion's
     discrete values), the font shrunk until the longest line fits: a label is never cut off."""
     out = tile.copy()
-    lines = text.split("+")
-    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4
-    widest = max(cv2.getTextSize(line, font, scale, 1)[0][0] for line in lines)
-    scale *= min(1.0, (tile.shape[1] - 8) / max(widest, 1))
-    step = max(8, int(round(cv2.getTextSize("Ag", font, scale, 1)[0][1] * 1.6)))
+    lines, scale, step = _label_layout(text, tile.shape[1])
     for i, line in enumerate(lines):  # a white halo keeps the text legible over a drawing
-        cv2.putText(out, line, (4, 14 + i * step), font, scale, (255, 255, 255), 3, cv2.LINE_AA)
-        cv2.putText(out, line, (4, 14 + i * step), font, scale, (200, 40, 40), 1, cv2.LINE_AA)
+        cv2.putText(out, line, (4, 14 + i * step), _FONT, scale, (255, 255, 255), 3, cv2.LINE_AA)
+        cv2.putText(out, line, (4, 14 + i * step), _FONT, scale, (200, 40, 40), 1, cv2.LINE_AA)
     return out
 
 
 def sketch_row(sketch: np.ndarray, drawings: list[np.ndarray], previews: list[np.ndarray],
                labels: list[str]) -> np.ndarray:
-    """The sketch, then per suggestion its line drawing over its preview: (2T, (1+k)T, 3)."""
+    """The sketch, then per suggestion its line drawing over its preview, each drawing under
+    its label on a band of paper (so no label covers a line): (2T + band, (1+k)T, 3)."""
     k = len(drawings)
-    top = [_label(_tile(sketch), "sketch")] + [_label(_tile(d), l) for d, l in zip(drawings, labels)]
+    texts = ["sketch", *labels]
+    band = max(_label_height(t) for t in texts)
+    heads = [_label(np.full((band, TILE, 3), 255, np.uint8), t) for t in texts]
+    top = [np.vstack([h, _tile(d)]) for h, d in zip(heads, [sketch, *drawings])]
     bottom = [np.full((TILE, TILE, 3), 255, np.uint8)] + [_tile(p) for p in previews]
     grid = np.vstack([np.hstack(top), np.hstack(bottom)])
     for i in range(1, k + 1):  # thin separators
         grid[:, i * TILE] = 200
-    grid[TILE, :] = 220
+    grid[band + TILE, :] = 220
     return grid
 
 
