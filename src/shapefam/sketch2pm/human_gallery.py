@@ -90,12 +90,12 @@ def _label_height(text: str, width: int = TILE) -> int:
 
 
 def _label(tile: np.ndarray, text: str) -> np.ndarray:
-    """``text`` in the tile's top-left corner, one line per ``+``-joined value (a suggestion's
-    discrete values), the font shrunk until the longest line fits: a label is never cut off."""
+    """``text`` in the top-left corner of a band of paper, one line per ``+``-joined value (a
+    suggestion's discrete values), the font shrunk until the longest line fits: a label is
+    never cut off."""
     out = tile.copy()
     lines, scale, step = _label_layout(text, tile.shape[1])
-    for i, line in enumerate(lines):  # a white halo keeps the text legible over a drawing
-        cv2.putText(out, line, (4, 14 + i * step), _FONT, scale, (255, 255, 255), 3, cv2.LINE_AA)
+    for i, line in enumerate(lines):
         cv2.putText(out, line, (4, 14 + i * step), _FONT, scale, (200, 40, 40), 1, cv2.LINE_AA)
     return out
 
