@@ -15,6 +15,11 @@ def register(subparsers) -> None:
     p.add_argument("-k", type=int, default=3, help="number of suggestions (default 3)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--model", help="a checkpoint (default: the shipped model of the rule set)")
+    p.add_argument("--regressor", default="beside", metavar="PATH",
+                   help="a network whose regression branch reads a finer drawing of the sketch "
+                        "and gives the continuous parameters; default: the one stored beside "
+                        "the model (regression/model.pt; the shipped containers model has one); "
+                        "'none': the model's own regression branch")
     p.add_argument("--formats", default="obj,glb,stl",
                    help="comma-separated mesh formats (obj, glb, stl, ply, off; default obj,glb,stl)")
     p.add_argument("--seed", type=int, default=0, help="seed of the built shapes")
@@ -52,7 +57,10 @@ def run(args) -> int:
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not Path(args.sketch).is_file():
         raise InputError("sketch file not found", path=args.sketch)
-    suggester = Suggester.load(args.ruleset, args.model, backend=args.backend)
+    regressor = None if args.regressor == "none" else args.regressor
+    if regressor not in (None, "beside") and not Path(regressor).is_file():
+        raise InputError("regression network file not found", path=regressor, field="--regressor")
+    suggester = Suggester.load(args.ruleset, args.model, backend=args.backend, regressor=regressor)
     fit = None
     if args.fit:
         from shapefam.sketch2pm.fit import FitConfig

@@ -51,10 +51,12 @@ def register(subparsers) -> None:
                    help="start from a trained network (a run's best.pt or a shipped model.pt)")
     p.add_argument("--phases", nargs="+", choices=("classification", "regression", "joint"),
                    help="train only these phases (e.g. --phases regression with --init-from)")
-    p.add_argument("--regression-start", choices=("classifier", "checkpoint"),
+    p.add_argument("--regression-start", choices=("classifier", "checkpoint", "random"),
                    help="where the regression phase starts: the trained classifier (the "
-                        "thesis's order, default) or the --init-from network's own regression "
-                        "branch (to fine-tune it further)")
+                        "thesis's order, default), the --init-from network's own regression "
+                        "branch (to fine-tune it further) or random weights (with --phases "
+                        "regression: a regression network of its own, shipped beside a model's "
+                        "classifiers; its classification branch stays untrained)")
     p.add_argument("--val-fraction", type=float, help="share of the shapes held out for validation")
     p.add_argument("--patience", type=int)
     p.add_argument("--select-classification-by", choices=("loss", "top1"),

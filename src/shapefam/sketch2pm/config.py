@@ -10,7 +10,10 @@ from shapefam.sketch2pm.augment import AugmentConfig
 PRETRAIN_CHOICES = ("none", "imagenet", "tu-berlin")
 PHASE_CHOICES = ("classification", "regression", "joint")
 SELECT_CHOICES = ("loss", "top1")
-REGRESSION_STARTS = ("classifier", "checkpoint")
+# where the regression phase starts: the trained classifier (the thesis's order), the init
+# checkpoint's own regression branch, or random weights (a regression network of its own, to
+# ship beside a model's classifiers: its classification branch stays untrained)
+REGRESSION_STARTS = ("classifier", "checkpoint", "random")
 
 
 def _is_grid(value) -> bool:
@@ -98,9 +101,14 @@ class TrainConfig:
               for name in ("regression_pool", "classification_pool")],
             (self.phases is None or (len(self.phases) > 0 and set(self.phases) <= set(PHASE_CHOICES)),
              "phases", f"None or a non-empty subset of {PHASE_CHOICES}"),
-            (self.phases is None or "classification" in self.phases or bool(self.init_checkpoint),
+            (self.phases is None or "classification" in self.phases or bool(self.init_checkpoint)
+             or self.regression_start == "random",
              "init_checkpoint", "set when the classification phase is skipped (the regression "
-             "branch starts from a trained classifier)"),
+             "branch starts from a trained classifier; regression_start 'random' starts it "
+             "from random weights)"),
+            (self.regression_start != "random" or self.phases == ("regression",),
+             "phases", "('regression',) when regression_start is 'random' (a regression network "
+             "of its own)"),
             (self.regression_start in REGRESSION_STARTS, "regression_start",
              f"one of {REGRESSION_STARTS}"),
             (self.regression_start != "checkpoint" or bool(self.init_checkpoint),

@@ -357,20 +357,53 @@ def evaluate_predictions(combos: np.ndarray, continuous: np.ndarray, dataset_row
     return out
 
 
+def paired_rows(dataset: SketchDataset, other: SketchDataset) -> np.ndarray:
+    """For each row of ``dataset``, the row of ``other`` holding the same sketch (shape id and
+    variant): the same sets drawn at another size, whose rows may be stored in another order."""
+    rows = dataset.indices
+    return positions_of(dataset.shape_id[rows], dataset.variant[rows], other)
+
+
+def positions_of(shape_ids, variants, other: SketchDataset) -> np.ndarray:
+    """The rows of ``other`` that hold these sketches (shape id and variant, one each)."""
+    rows = other.indices
+    where = {(int(s), str(v)): i for i, (s, v) in enumerate(zip(other.shape_id[rows],
+                                                               other.variant[rows]))}
+    keys = [(int(s), str(v)) for s, v in zip(shape_ids, variants)]
+    missing = [k for k in keys if k not in where]
+    if missing:
+        raise InputError(f"{len(missing)} of {len(keys)} sketches are not in {other.directory} "
+                         f"(first: shape {missing[0][0]}, variant {missing[0][1]!r}); pair a "
+                         "test set with the same sketches drawn at the other size",
+                         path=other.directory)
+    return np.array([where[k] for k in keys], dtype=np.int64)
+
+
 def evaluate_model(predictor, dataset: SketchDataset, ruleset, *, batch_size: int = 128,
-                   limit: int | None = None) -> dict:
+                   limit: int | None = None, fine_dataset: SketchDataset | None = None) -> dict:
     """Run a :class:`~shapefam.sketch2pm.predict.SketchPredictor` (built with
     ``preprocess=False``: dataset images are already normalized) over a dataset and compute
     :func:`evaluate_predictions` with valid-only ranking. The predictor reads as it would read
-    a person's sketch (its second look included, where set)."""
+    a person's sketch (its second look included, where set). A predictor with a regression
+    network of its own reads its drawings from ``fine_dataset``: the same sketches at that
+    network's side (:func:`paired_rows`)."""
     from shapefam.sketch2pm.train import images_to_input
 
+    side = getattr(predictor, "regression_side", None)
+    if side is not None and fine_dataset is None:
+        raise InputError(f"the predictor's regression network reads {side} px drawings: pass "
+                         "the same sketches drawn at that size as fine_dataset",
+                         field="fine_dataset")
+    pairs = paired_rows(dataset, fine_dataset) if side is not None else None
     table = valid_combination_table(ruleset)
     n = len(dataset) if limit is None else min(limit, len(dataset))
     combos, conts, rows = [], [], {"discrete": [], "continuous": [], "mask": []}
     for i in range(0, n, batch_size):
-        b = dataset.batch(np.arange(i, min(i + batch_size, n)))
-        cont, probs_t = predictor.read(images_to_input(b["images"], predictor.spec.image_size))
+        idx = np.arange(i, min(i + batch_size, n))
+        b = dataset.batch(idx)
+        fine = (None if pairs is None else
+                images_to_input(fine_dataset.batch(pairs[idx])["images"], side))
+        cont, probs_t = predictor.read(images_to_input(b["images"], predictor.spec.image_size), fine)
         probs = [p.numpy() for p in probs_t]
         c, _ = rank_combinations(probs, table, 3)
         combos.append(c)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -21,6 +22,16 @@ from shapefam.sketch2pm.views import SecondLook, second_look_probabilities
 log = logging.getLogger(__name__)
 
 MODEL_SETTING = "model"  # second_look default: the setting stored with the model, if any
+# a regression network that reads a finer drawing than the classifiers, in a folder of this
+# name beside a model file (the shipped containers model has one: docs/sketch2pm.md)
+REGRESSOR_DIR = "regression"
+
+
+def regressor_beside(checkpoint: str | os.PathLike) -> Path | None:
+    """The finer regression network stored beside a model file
+    (``REGRESSOR_DIR/<same file name>``), or None when there is none."""
+    path = Path(checkpoint).parent / REGRESSOR_DIR / Path(checkpoint).name
+    return path if path.is_file() else None
 
 
 @dataclass(frozen=True)
@@ -37,13 +48,16 @@ class Prediction:
         Discrete value combinations (one index per parameter) with their joint probability,
         best first.
     image : (S, S) uint8
-        The network's input (after preprocessing), 255 paper, 0 ink.
+        The classifiers' input (after preprocessing), 255 paper, 0 ink.
+    regression_image : (F, F) uint8 or None
+        The regression network's own, finer input, where the predictor has one.
     """
 
     continuous: np.ndarray
     discrete_probs: list[np.ndarray]
     top_k: list[tuple[tuple[int, ...], float]]
     image: np.ndarray
+    regression_image: np.ndarray | None = None
 
 
 class SketchPredictor:
@@ -73,16 +87,30 @@ class SketchPredictor:
     graphs : path or None
         The folder of int8 graphs; default: ``int8/`` beside the checkpoint the model was loaded
         from (:func:`shapefam.sketch2pm.suggest.load_network` records it).
+    regressor : torch.nn.Module or None
+        A network (:func:`~shapefam.sketch2pm.suggest.load_network`) whose regression branch
+        gives the continuous parameters in place of ``model``'s, reading the sketch prepared at
+        its own, finer side (``regression_side``): drawings a few pixels apart at 128 px are
+        told apart at 192 px. It runs on the same backend (its own int8 graphs, where it has
+        them). None (default): ``model``'s own regression branch.
     """
 
     def __init__(self, model: torch.nn.Module, *, top_k: int = 3, preprocess: bool = True,
                  stroke_width: int = DEFAULT_STROKE_WIDTH,
                  second_look: SecondLook | None | str = MODEL_SETTING, backend: str = "auto",
-                 graphs: str | os.PathLike | None = None):
-        self.model = self._network(model, int8.resolve_backend(backend), graphs)
+                 graphs: str | os.PathLike | None = None, regressor: torch.nn.Module | None = None):
+        backend = int8.resolve_backend(backend)
+        self.model = self._network(model, backend, graphs)
         self.backend = getattr(self.model, "backend", "torch")
         self.spec = model.spec
         self.meta = getattr(model, "meta", {})
+        self.regressor = self.regression_side = None
+        self.regressor_meta: dict = {}
+        if regressor is not None:
+            _check_regressor(model, regressor)
+            self.regressor = self._network(regressor, backend, None)
+            self.regression_side = int(regressor.spec.image_size)
+            self.regressor_meta = getattr(regressor, "meta", {})
         self.top_k = int(top_k)
         self.preprocess = preprocess
         self.stroke_width = stroke_width
@@ -120,16 +148,35 @@ class SketchPredictor:
 
     @classmethod
     def load(cls, checkpoint: str | os.PathLike, **kwargs) -> "SketchPredictor":
+        """A predictor for a model file; the finer regression network stored beside it
+        (:func:`regressor_beside`) is used unless ``regressor`` is passed."""
         from shapefam.sketch2pm.suggest import load_network
 
+        if "regressor" not in kwargs:
+            beside = regressor_beside(checkpoint)
+            kwargs["regressor"] = load_network(beside) if beside is not None else None
         return cls(load_network(checkpoint), **kwargs)
 
     def prepare(self, image) -> np.ndarray:
         """The network input for ``image`` (path, bytes, PIL image or array): (S, S) uint8."""
-        s = self.spec.image_size
+        return self._prepare(image, self.spec.image_size, self.meta)
+
+    def prepare_regression(self, image) -> np.ndarray:
+        """The regression network's own input for ``image``: (F, F) uint8, F =
+        ``regression_side`` (InputError when the predictor has no regression network)."""
+        if self.regressor is None:
+            raise InputError("this predictor reads the continuous parameters from its model's "
+                             "own input (no regression network of its own)", field="regressor")
+        if not self.preprocess:
+            raise InputError(f"the regression network reads {self.regression_side} px drawings "
+                             "of the sketch: with preprocess=False pass them to read(x, fine=...)",
+                             field="preprocess")
+        return self._prepare(image, self.regression_side, self.regressor_meta)
+
+    def _prepare(self, image, size: int, meta: dict) -> np.ndarray:
         if self.preprocess:
-            return preprocess_sketch(image, s, stroke_width=self.stroke_width,
-                                     antialias=self.meta.get("antialias", False))
+            return preprocess_sketch(image, size, stroke_width=self.stroke_width,
+                                     antialias=meta.get("antialias", False))
         arr = np.asarray(image)
         if arr.ndim != 2 or arr.dtype != np.uint8:
             raise InputError(f"expected a (H, W) uint8 image when preprocess=False, got "
@@ -139,13 +186,18 @@ class SketchPredictor:
     @torch.inference_mode()
     def predict_batch(self, images) -> list[Prediction]:
         """Predict many sketches at once."""
+        images = list(images)
         prepared = [self.prepare(im) for im in images]
         if not prepared:
             return []
         sizes = {p.shape for p in prepared}
         if len(sizes) != 1:
             raise InputError(f"images differ in size {sorted(sizes)}", field="images")
-        cont, probs_t = self.read(images_to_input(np.stack(prepared), self.spec.image_size))
+        fine_images = fine = None
+        if self.regressor is not None:
+            fine_images = [self.prepare_regression(im) for im in images]
+            fine = images_to_input(np.stack(fine_images), self.regression_side)
+        cont, probs_t = self.read(images_to_input(np.stack(prepared), self.spec.image_size), fine)
         cont = cont.numpy()
         probs = [p.numpy() for p in probs_t]
         if probs:
@@ -154,21 +206,35 @@ class SketchPredictor:
         for i, img in enumerate(prepared):
             top = ([(tuple(int(v) for v in combos[i, j]), float(joint[i, j]))
                     for j in range(combos.shape[1])] if probs else [((), 1.0)])
-            result.append(Prediction(cont[i].astype(np.float32), [p[i] for p in probs], top, img))
+            result.append(Prediction(cont[i].astype(np.float32), [p[i] for p in probs], top, img,
+                                     None if fine_images is None else fine_images[i]))
         return result
 
     @torch.inference_mode()
-    def read(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def read(self, x: torch.Tensor, fine: torch.Tensor | None = None
+             ) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """The network's reading of a batch of inputs (B, 1, S, S): continuous outputs (B, C)
         and each discrete parameter's probabilities (B, n_r), with the second look taken where
-        it is set and the reading is unsure."""
-        out = self.model(x)
+        it is set and the reading is unsure. ``fine`` (B, 1, F, F): the same sketches prepared
+        for the regression network, required when the predictor has one."""
+        if self.regressor is None:
+            out = self.model(x)
+            continuous = out.continuous
+        else:
+            f = self.regression_side
+            if fine is None or fine.ndim != 4 or tuple(fine.shape[1:]) != (1, f, f) \
+                    or len(fine) != len(x):
+                got = "nothing" if fine is None else str(tuple(fine.shape))
+                raise InputError(f"the regression network reads the sketches at {f} px: pass "
+                                 f"them as fine=({len(x)}, 1, {f}, {f}), got {got}", field="fine")
+            out = self.model(x, branches=("classification",))
+            continuous = self.regressor(fine, branches=("regression",)).continuous
         probs = discrete_probabilities(out)
         if probs and self.second_look is not None:
             best = torch.stack([p.max(1).values for p in probs]).prod(0)
             rows = torch.nonzero(self.second_look.unsure(best)).squeeze(1)
             probs = second_look_probabilities(self.classify, x, probs, self.second_look, rows)
-        return out.continuous, probs
+        return continuous, probs
 
     @torch.inference_mode()
     def classify(self, x: torch.Tensor) -> list[torch.Tensor]:
@@ -179,3 +245,17 @@ class SketchPredictor:
     def predict(self, image) -> Prediction:
         """Predict one sketch (path, bytes, PIL image or array)."""
         return self.predict_batch([image])[0]
+
+
+def _check_regressor(model, regressor) -> None:
+    """A regression network must predict the model's continuous parameters, of the same rule
+    set and parameter space, from a drawing made the same way."""
+    spec, theirs = model.spec, regressor.spec
+    if not theirs.num_continuous or theirs.num_continuous != spec.num_continuous:
+        raise InputError(f"the regression network predicts {theirs.num_continuous} continuous "
+                         f"values, the model {spec.num_continuous}", field="regressor")
+    mine, other = getattr(model, "meta", {}), getattr(regressor, "meta", {})
+    for key in ("ruleset", "space"):
+        if mine.get(key) is not None and other.get(key) is not None and mine[key] != other[key]:
+            raise InputError(f"the regression network was trained for another {key} than the "
+                             "model", field="regressor")

@@ -205,6 +205,34 @@ def ensemble_checkpoint(members: list, dst: str | os.PathLike) -> Path:
     return ensemble
 
 
+def regression_checkpoint(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
+    """Write the regression branch of a two-branch checkpoint alone, compressed as in
+    :func:`compress_checkpoint`: a network with no discrete outputs, to sit beside a model
+    file as its finer regression network (``regression/model.pt``; see
+    :class:`~shapefam.sketch2pm.predict.SketchPredictor`'s ``regressor``)."""
+    import tempfile
+
+    from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ck = load_checkpoint(src)
+        if ck.get("kind") == "sketch2pm":
+            ck = load_checkpoint(compress_checkpoint(src, Path(tmp) / "net.pt"))
+        if ck.get("kind") != COMPACT_KIND:
+            raise InputError("not a sketch2pm model checkpoint", path=src)
+        spec = ck.get("spec", {})
+        if spec.get("architecture") != "two_branch" or not spec.get("num_continuous"):
+            raise InputError("needs a two-branch network with continuous outputs", path=src,
+                             field="architecture")
+        out = dict(ck, spec=dict(spec, discrete_sizes=[], classification_pool=None),
+                   packed_state={k: v for k, v in ck["packed_state"].items()
+                                 if k.startswith(("regression_trunk.", "heads.regression."))})
+        out.pop("second_look", None)  # a setting of the classifiers
+        path = save_checkpoint(dst, out)
+    _network_from_compressed(load_checkpoint(path), path)  # fail here, not at the first sketch
+    return path
+
+
 def ensemble_member(src: str | os.PathLike, index: int, dst: str | os.PathLike) -> Path:
     """Write network ``index`` of an ensemble file as a checkpoint of its own (compressed, as
     the ensemble holds it), e.g. to start a training run from it: member 0 is the one whose
@@ -298,6 +326,9 @@ def _network_from_compressed(ck: dict, path):
     return model
 
 
+BESIDE = "beside"  # Suggester.load: the regression network stored beside the model file
+
+
 def shipped_models() -> dict[str, Path]:
     """``{rule set name: checkpoint path}`` of the models shipped in ``shapefam/data/models``."""
     if not MODELS_DIR.is_dir():
@@ -341,12 +372,16 @@ class Suggester:
 
     @classmethod
     def load(cls, ruleset: str, model_path: str | os.PathLike | None = None, *,
-             threads: int | None = 1, backend: str = "auto") -> "Suggester":
+             threads: int | None = 1, backend: str = "auto",
+             regressor: str | os.PathLike | None = BESIDE) -> "Suggester":
         """A suggester for rule set ``ruleset`` (a name); ``model_path`` defaults to the shipped
         model. InputError when there is none or the checkpoint is for another rule set.
-        ``backend``: as :class:`~shapefam.sketch2pm.predict.SketchPredictor`'s."""
+        ``backend``: as :class:`~shapefam.sketch2pm.predict.SketchPredictor`'s.
+        ``regressor``: a network file whose regression branch reads a finer drawing and gives
+        the continuous parameters; "beside" (default): the one stored beside the model file
+        (``regression/model.pt``), if any; None: the model's own regression branch."""
         from shapefam.procedural import get_ruleset
-        from shapefam.sketch2pm.predict import SketchPredictor
+        from shapefam.sketch2pm.predict import SketchPredictor, regressor_beside
 
         rs = get_ruleset(ruleset)
         if model_path is None:
@@ -356,7 +391,10 @@ class Suggester:
                                  f"{', '.join(models) or 'none'}); pass a checkpoint path",
                                  field="ruleset")
             model_path = models[rs.name]
-        predictor = SketchPredictor(load_network(model_path), backend=backend)
+        if isinstance(regressor, str) and regressor == BESIDE:
+            regressor = regressor_beside(model_path)
+        predictor = SketchPredictor(load_network(model_path), backend=backend,
+                                    regressor=None if regressor is None else load_network(regressor))
         trained_for = predictor.meta.get("ruleset")
         if trained_for and trained_for != rs.name:
             raise InputError(f"checkpoint is for rule set {trained_for!r}, not {rs.name!r}",
@@ -414,17 +452,27 @@ class Suggester:
 
         return scope()
 
-    def suggest_prepared(self, images: np.ndarray, k: int = 3) -> list[list[Suggestion]]:
+    def suggest_prepared(self, images: np.ndarray, k: int = 3,
+                         fine: np.ndarray | None = None) -> list[list[Suggestion]]:
         """Suggestions for images already in the network's format ((B, S, S) uint8, 255 paper,
-        e.g. dataset rows): no preprocessing."""
+        e.g. dataset rows): no preprocessing. ``fine`` (B, F, F) uint8: the same sketches
+        prepared for the predictor's regression network, required when it has one."""
         from shapefam.sketch2pm.train import images_to_input
 
         images = np.asarray(images)
         if images.ndim != 3 or images.dtype != np.uint8:
             raise InputError(f"expected (B, S, S) uint8, got {images.dtype} {images.shape}",
                              field="images")
+        side = self.predictor.regression_side
+        if fine is not None:
+            fine = np.asarray(fine)
+            if fine.ndim != 3 or fine.dtype != np.uint8:
+                raise InputError(f"expected (B, F, F) uint8, got {fine.dtype} {fine.shape}",
+                                 field="fine")
+            fine = images_to_input(fine, side or fine.shape[-1])
         with self._torch_threads():
-            cont, probs_t = self.predictor.read(images_to_input(images, self.predictor.spec.image_size))
+            cont, probs_t = self.predictor.read(images_to_input(images, self.predictor.spec.image_size),
+                                                fine)
         probs = [p.numpy() for p in probs_t]
         cont = cont.numpy()
         return [self._suggestions(cont[i], [p[i] for p in probs], k) for i in range(len(images))]
