@@ -325,6 +325,133 @@ def cmd_ship(args) -> None:
     log.info("shipped %s (%d bytes): %s", dst / "model.pt", (dst / "model.pt").stat().st_size, ev)
 
 
+def cmd_ship_regressor(args) -> None:
+    """Ship a run's regression branch as the shipped model's finer regression network
+    (``MODELS/R/regression/model.pt``, int8 graphs beside it), measured against the model's
+    own regression branch on the same test sketches, with its model card; a note on the main
+    card says where the continuous parameters come from."""
+    from shapefam.nn.checkpoint import load_checkpoint
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.evaluate import evaluate_model
+    from shapefam.sketch2pm.predict import REGRESSOR_DIR, SketchPredictor
+    from shapefam.sketch2pm.suggest import load_network, regression_checkpoint
+
+    w = work_dir(args) / args.ruleset
+    run = Path(args.run)
+    model_path = MODELS / args.ruleset / "model.pt"
+    if not model_path.is_file():
+        raise SystemExit(f"no shipped model in {model_path.parent}: ship one first")
+    dst = MODELS / args.ruleset / REGRESSOR_DIR
+    dst.mkdir(parents=True, exist_ok=True)
+    ck = load_checkpoint(run / "checkpoints" / "best.pt")
+    size = int(ck["spec"]["image_size"])
+    regression_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
+    export_graphs(dst / "model.pt", data_dir(w, "train", size))
+    rs = get_ruleset(args.ruleset)
+    model, reg = load_network(model_path), load_network(dst / "model.pt")
+    ev = {}
+    for part in ("test_a", "test_b"):
+        coarse, fine = data_dir(w, part, model.spec.image_size), data_dir(w, part, size)
+        if not ((coarse / "manifest.json").is_file() and (fine / "manifest.json").is_file()):
+            continue
+        cds, fds = SketchDataset(coarse), SketchDataset(fine)
+        with_reg = evaluate_model(SketchPredictor(model, preprocess=False, regressor=reg), cds, rs,
+                                  fine_dataset=fds)
+        own = evaluate_model(SketchPredictor(model, preprocess=False), cds, rs)
+        ev[part] = {"with_regressor": with_reg, "model_alone": own}
+        log.info("%s %s: regression error %.4f with the %d px network, %.4f with the model's own",
+                 args.ruleset, part, with_reg["regression_error"], size, own["regression_error"])
+    metrics = json.loads((run / "metrics.json").read_text())
+    train = SketchDataset(data_dir(w, "train", size))
+    (dst / "metrics.json").write_text(json.dumps(
+        {"train": metrics.get("final", {}), "seconds": metrics.get("seconds"),
+         "train_rows": metrics.get("train_rows"), "val_rows": metrics.get("val_rows"),
+         "image_size": size, "test": ev}, indent=1, default=float))
+    (dst / "MODEL_CARD.md").write_text(
+        regressor_card(args.ruleset, ck, metrics, ev, train, (dst / "model.pt").stat().st_size,
+                       args.data_command, args.train_command))
+    card = MODELS / args.ruleset / "MODEL_CARD.md"
+    if card.is_file():
+        card.write_text(with_regressor_note(card.read_text(), size, ev))
+    log.info("shipped %s: %s", dst / "model.pt", {p: e["with_regressor"] for p, e in ev.items()})
+
+
+REGRESSOR_NOTE = "* **Continuous parameters**:"
+
+
+def with_regressor_note(card: str, size: int, ev: dict) -> str:
+    """The main card's line on where the continuous parameters come from (replaced when the
+    regression network is shipped again)."""
+    a = ev.get("test_a", {})
+    figures = ""
+    if a:
+        figures = (f": on the {a['with_regressor']['n']} sketches of (a) regression error "
+                   f"{_regr(a['with_regressor'])} against {_regr(a['model_alone'])} from this "
+                   "network's own regression branch")
+        b = ev.get("test_b")
+        if b:
+            figures += f"; (b) {_regr(b['with_regressor'])} against {_regr(b['model_alone'])}"
+    line = (f"{REGRESSOR_NOTE} from the regression network in `regression/` ({size} x {size} "
+            "input, its own drawing of the sketch; card: `regression/MODEL_CARD.md`), not from "
+            f"this network's regression branch{figures}. The metrics table below is this "
+            "network's own.")
+    lines = [ln for ln in card.splitlines() if not ln.startswith(REGRESSOR_NOTE)]
+    at = next((i for i, ln in enumerate(lines) if ln.startswith("* **Data**")), len(lines))
+    return "\n".join(lines[:at] + [line] + lines[at:]) + "\n"
+
+
+def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_command) -> str:
+    spec, cfg = ck["spec"], ck["config"]
+    size = spec["image_size"]
+    rows = ["| set | sketches | regression error (this network) | the model's own regression branch |",
+            "|---|---|---|---|"]
+    names = {"test_a": "(a) held-out shapes", "test_b": "(b) human-like style"}
+    for part, e in ev.items():
+        rows.append(f"| {names[part]} | {e['with_regressor']['n']} | {_regr(e['with_regressor'])} | "
+                    f"{_regr(e['model_alone'])} |")
+    final = metrics.get("final", {})
+    if "val_regression_error" in final:
+        rows.insert(2, f"| validation (training split) | {metrics.get('val_rows')} | "
+                       f"{_fmt(final['val_regression_error'])} | - |")
+    return "\n".join([
+        f"# Model card: sketch -> continuous parameters, rule set `{ruleset}` (regression network)",
+        "",
+        f"The continuous parameters of the shipped `{ruleset}` model come from this network; the "
+        "discrete ones from the classifiers in `../model.pt`. It reads its own drawing of the "
+        f"sketch, {size} x {size} (the classifiers read 128 x 128): drawings that match to a "
+        "stroke's width at 128 px lie 4-7 % of the ranges apart, and a finer drawing separates "
+        "them (docs/sketch2pm.md, \"A finer drawing for the regression branch\").",
+        "",
+        f"* **Network**: the regression branch of a two-branch network (`{spec['backbone']}` "
+        f"backbone, fully connected {spec.get('hidden') or 'default'}, sigmoid outputs, the "
+        f"masked squared loss of Eq. 2.4), {size} x {size} input, trained from random weights; "
+        f"weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB); int8 graph in "
+        "`int8/` (static QDQ quantization calibrated on 64 training sketches), run by onnxruntime.",
+        f"* **Data**: synthetic line drawings of `{ruleset}` shapes drawn at {size} px, "
+        f"{len(train)} sketches of {train.manifest.get('num_shapes')} shapes (seeds % 5 == 0 held "
+        "out as test set (a), the same shapes as the classifiers' test set (a)); test set (b): "
+        "the human-like style drawn at the same size.",
+        f"* **Command**: data: `{data_command}`; training: `{train_command}`.",
+        f"* **Training**: {_training_settings(cfg)}{metrics.get('train_rows')} training / "
+        f"{metrics.get('val_rows')} validation sketches, {_training_time(cfg, metrics)}",
+        "",
+        "## Metrics",
+        "",
+        *rows,
+        "",
+        "Both columns read the same sketches: this network its drawings at "
+        f"{size} px, the model's own branch the same shapes drawn at 128 px (rows paired by shape). "
+        "Regression error: mean |predicted - true| over the applicable continuous parameters, each "
+        "normalized to [0, 1] by its range; 'visible' leaves out the parameters the sketch view "
+        "cannot show. Issue target: (a) <= 1.5 % (thesis: 1.7 % for containers on its own data).",
+        "",
+        "Made by `python benchmarks/sketch2pm.py --work WORK ship-regressor --ruleset "
+        f"{ruleset} --run RUN` (WORK/{ruleset}/PART_{size} hold the {size} px sets). Tested by "
+        "`tests/sketch2pm/test_shipped_models.py`.",
+        ""])
+
+
 def export_graphs(checkpoint: Path, train_dir: Path) -> None:
     """The int8 graphs beside a shipped checkpoint, calibrated on its training sketches; without
     the exporter's packages the old graphs are removed (they were made from other weights)."""
@@ -672,19 +799,22 @@ def outputs_in_chunks(model, images: np.ndarray, chunk: int = 256):
                        [torch.cat([o.discrete[r] for o in parts]) for r in range(len(parts[0].discrete))])
 
 
-def readings_in_chunks(model, images: np.ndarray, chunk: int = 256):
+def readings_in_chunks(model, images: np.ndarray, chunk: int = 256, *, regressor=None,
+                       fine: np.ndarray | None = None):
     """What a user gets from the network on a whole test set, a chunk at a time: continuous
     outputs and discrete probabilities as :meth:`SketchPredictor.read` gives them (the model's
-    second look included, where its checkpoint sets one)."""
+    second look included, where its checkpoint sets one). With a finer ``regressor``, ``fine``
+    holds the same sketches drawn at its side, row for row."""
     import torch
 
     from shapefam.sketch2pm.predict import SketchPredictor
     from shapefam.sketch2pm.train import images_to_input
 
-    pred = SketchPredictor(model, preprocess=False)
+    pred = SketchPredictor(model, preprocess=False, regressor=regressor)
     conts, probs = [], []
     for i in range(0, len(images), chunk):
-        c, p = pred.read(images_to_input(images[i:i + chunk], model.spec.image_size))
+        f = None if regressor is None else images_to_input(fine[i:i + chunk], pred.regression_side)
+        c, p = pred.read(images_to_input(images[i:i + chunk], model.spec.image_size), f)
         conts.append(c)
         probs.append(p)
     return (torch.cat(conts).numpy(),
@@ -694,7 +824,8 @@ def readings_in_chunks(model, images: np.ndarray, chunk: int = 256):
 def per_parameter_errors(rs, model, test_sets: dict, train_dir: Path) -> dict:
     """Mean |pred - true| per continuous parameter (in range units) on each test set, beside
     the error of always predicting the parameter's training mean (what a network that learned
-    nothing about it would score)."""
+    nothing about it would score). ``model``: the network whose regression branch is read
+    (a finer regression network with its own test sets)."""
     from shapefam.sketch.shards import SketchDataset
 
     tr = SketchDataset(train_dir)
@@ -724,6 +855,8 @@ def cmd_eval(args) -> None:
     from shapefam.sketch2pm.evaluate import evaluate_predictions
     from shapefam.sketch2pm.suggest import valid_combination_table
     from shapefam.sketch2pm.suggest import load_network
+    from shapefam.sketch2pm.evaluate import positions_of
+    from shapefam.sketch2pm.predict import regressor_beside
 
     import torch
     torch.set_num_threads(args.threads)
@@ -745,11 +878,20 @@ def cmd_eval(args) -> None:
                                 for p, d in sets.items()}
             return loaded[size]
 
+        def fine_images(part: str, b: dict, size: int) -> np.ndarray:
+            """The sketches of test batch ``b`` drawn at ``size`` (the shipped regression
+            network's side: folder PART_SIZE), row for row."""
+            ds = SketchDataset(data_dir(w, part, size))
+            return ds.batch(positions_of(b["shape_id"], b["variant"], ds))["images"]
+
         previous = rows.get(r, {})
         out = rows[r] = {}
         nets, trained_on = {}, {}
+        regressor = None
         if (MODELS / r / "model.pt").is_file():  # the shipped (int8) model is what users get
             nets["two-branch CNN (ours, shipped)"] = load_network(MODELS / r / "model.pt")
+            beside = regressor_beside(MODELS / r / "model.pt")
+            regressor = load_network(beside) if beside is not None else None
             mj = MODELS / r / "metrics.json"
             if mj.is_file():
                 trained_on["two-branch CNN (ours, shipped)"] = json.loads(mj.read_text()).get("train_rows")
@@ -767,13 +909,17 @@ def cmd_eval(args) -> None:
         for name, model in nets.items():
             t0 = time.time()
             res = {}
+            fine_net = regressor if name == "two-branch CNN (ours, shipped)" else None
             for p, b in test_sets(model.spec.image_size).items():
-                cont, probs = readings_in_chunks(model, b["images"])
+                fine = None if fine_net is None else fine_images(p, b, fine_net.spec.image_size)
+                cont, probs = readings_in_chunks(model, b["images"], regressor=fine_net, fine=fine)
                 combos, _ = rank_combinations(probs, table, 3)
                 res[p] = evaluate_predictions(combos, cont, b, visible=visible)
             res["input_px"] = model.spec.image_size
             if getattr(model.spec, "regression_image_size", None):
                 res["regression_px"] = model.spec.regression_image_size
+            if fine_net is not None:
+                res["regression_px"] = fine_net.spec.image_size
             if hasattr(model, "members"):  # a ClassifierEnsemble: every classifier's side
                 res["classifier_px"] = [m.spec.image_size for m in model.members]
             res["train_sketches"] = trained_on.get(name)
@@ -781,8 +927,10 @@ def cmd_eval(args) -> None:
             if look:
                 res["second_look"] = look
             if name == "two-branch CNN (ours, shipped)":
-                out["_per_parameter"] = per_parameter_errors(rs, model, test_sets(model.spec.image_size),
-                                                             data_dir(w, "train", model.spec.image_size))
+                reader = fine_net or model
+                side = reader.spec.image_size
+                out["_per_parameter"] = per_parameter_errors(rs, reader, test_sets(side),
+                                                             data_dir(w, "train", side))
             out[name] = res
             log.info("%s %s: %s (%.0f s)", r, name, res, time.time() - t0)
         if args.keep_missing:  # comparison rows whose runs are not in WORK: keep, marked
@@ -839,7 +987,7 @@ def cmd_speed(args) -> None:
 
     from shapefam.procedural import get_ruleset
     from shapefam.sketch2pm.networks import BACKBONES, ModelSpec, build_model
-    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.predict import SketchPredictor, regressor_beside
     from shapefam.sketch2pm.suggest import Suggester, load_network, shipped_models
 
     torch.set_num_threads(args.threads)
@@ -856,15 +1004,17 @@ def cmd_speed(args) -> None:
             # what users get (int8 graphs where they were exported), and torch on the same
             # weights; the slowest case of each: every sketch unsure, so the second look is taken
             net = load_network(shipped[r])
+            beside = regressor_beside(shipped[r])  # a finer regression network, where shipped
+            reg = load_network(beside) if beside is not None else None
             for backend in ("auto", "torch"):
-                pred = SketchPredictor(net, backend=backend)
+                pred = SketchPredictor(net, backend=backend, regressor=reg)
                 if backend == "torch" and variants["compact two-branch (shipped)"].backend == "torch":
                     break  # what users get is torch already (no int8 graphs)
                 tag = "" if backend == "auto" else ", torch backend"
                 variants[f"compact two-branch (shipped{tag})"] = pred
                 if pred.second_look is not None:
                     variants[f"compact two-branch (shipped{tag}), second look at every sketch"] = \
-                        SketchPredictor(net, backend=backend,
+                        SketchPredictor(net, backend=backend, regressor=reg,
                                         second_look=dataclasses.replace(pred.second_look, below=1.0))
         for backbone in ("compact", "alexnet"):
             size = MODEL_SIZE if backbone == "compact" else BACKBONES[backbone].default_image_size
@@ -884,7 +1034,7 @@ def cmd_speed(args) -> None:
                 timings[name].append(time.perf_counter() - t)
         for name, pred in variants.items():
             sug = sugs[name]
-            pre = [_timed(lambda: pred.prepare(imgs[i % len(imgs)])) for i in range(args.repeats)]
+            pre = [_timed(lambda: prepare_all(pred, imgs[i % len(imgs)])) for i in range(args.repeats)]
             row = {"ruleset": r, "model": name, "threads": args.threads, "backend": pred.backend,
                    "sketch_to_top3_ms": 1000 * statistics.median(timings[name][2:]),
                    "preprocess_ms": 1000 * statistics.median(pre)}
@@ -915,6 +1065,14 @@ def cmd_speed(args) -> None:
 PHOTO_SIDE = 3000
 
 
+def prepare_all(pred, image) -> None:
+    """Every drawing a predictor makes of a sketch: the classifiers' and, where it has a
+    finer regression network, that network's."""
+    pred.prepare(image)
+    if pred.regressor is not None:
+        pred.prepare_regression(image)
+
+
 def _photo_speed(shipped: dict, sketches: dict, threads: int, repeats: int) -> list[dict]:
     """A photo-sized sketch (an example enlarged to PHOTO_SIDE px, its strokes widened and soft
     as a photographed pen's): preparing it as shipped (area-reduced first) beside reading it at
@@ -922,7 +1080,7 @@ def _photo_speed(shipped: dict, sketches: dict, threads: int, repeats: int) -> l
     import cv2
 
     from shapefam.procedural import get_ruleset
-    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.predict import SketchPredictor, regressor_beside
     from shapefam.sketch2pm.preprocess import preprocess_sketch
     from shapefam.sketch2pm.suggest import Suggester, load_network
 
@@ -932,7 +1090,9 @@ def _photo_speed(shipped: dict, sketches: dict, threads: int, repeats: int) -> l
             continue
         small = sketches[r][0]
         photo = cv2.resize(small, (PHOTO_SIDE, PHOTO_SIDE), interpolation=cv2.INTER_LINEAR)
-        pred = SketchPredictor(load_network(shipped[r]))
+        beside = regressor_beside(shipped[r])
+        pred = SketchPredictor(load_network(shipped[r]),
+                               regressor=None if beside is None else load_network(beside))
         sug = Suggester(get_ruleset(r), pred, threads=threads)
         size, width = pred.spec.image_size, pred.stroke_width
         runs = {"bounded": lambda: preprocess_sketch(photo, size, stroke_width=width),
@@ -1430,6 +1590,13 @@ def main(argv=None) -> None:
     p.add_argument("--second-look-below", type=float, default=0.95,
                    help="the best reading's probability under which a sketch is read again")
     p.set_defaults(func=cmd_ship)
+    p = sub.add_parser("ship-regressor", help="ship a run's regression branch as the shipped "
+                       "model's finer regression network (regression/model.pt)")
+    p.add_argument("--ruleset", required=True, choices=RULESETS)
+    p.add_argument("--run", required=True, help="the run folder (checkpoints/best.pt)")
+    p.add_argument("--data-command", required=True, help="how its data were made (for the card)")
+    p.add_argument("--train-command", required=True, help="how it was trained (for the card)")
+    p.set_defaults(func=cmd_ship_regressor)
     p = sub.add_parser("eval")
     p.add_argument("--rulesets", nargs="+", default=list(RULESETS))
     p.add_argument("--baselines", action="store_true")

@@ -312,3 +312,65 @@ def test_speed_table_shows_photo_sized_sketches_beside_reading_them_at_full_size
     text = bench.markdown({"speed": {"rows": [row], "photo": [photo]}})
     assert "| containers | 1 | 128 | 12.0 | 240.0 | 20.0x | 17.2 |" in text
     assert "Photo-sized" not in bench.markdown({"speed": {"rows": [row]}})  # older results
+
+
+EV = {"test_a": {"with_regressor": {"n": 6400, "regression_error": 0.11},
+                 "model_alone": {"n": 6400, "regression_error": 0.132}},
+      "test_b": {"with_regressor": {"n": 150, "regression_error": 0.14},
+                 "model_alone": {"n": 150, "regression_error": 0.153}}}
+
+
+def test_main_card_says_where_the_continuous_parameters_come_from(bench):
+    card = "# Model card\n\n* **Network**: x.\n* **Data**: y.\n\n## Metrics\n"
+    once = bench.with_regressor_note(card, 192, EV)
+    lines = once.splitlines()
+    note = [ln for ln in lines if ln.startswith(bench.REGRESSOR_NOTE)]
+    assert len(note) == 1 and lines.index(note[0]) == lines.index("* **Data**: y.") - 1
+    assert "192 x 192" in note[0] and "11.0% against 13.2%" in note[0] and "(b) 14.0% against 15.3%" in note[0]
+    again = bench.with_regressor_note(once, 192, {"test_a": {**EV["test_a"], "with_regressor":
+                                                             {"n": 6400, "regression_error": 0.1}}})
+    assert again.count(bench.REGRESSOR_NOTE) == 1 and "10.0% against 13.2%" in again
+
+
+def test_regressor_card_compares_both_readings_of_the_same_sketches(bench):
+    class Train:
+        manifest = {"num_shapes": 32000}
+
+        def __len__(self):
+            return 25600
+
+    ck = {"spec": {"image_size": 192, "backbone": "compact", "hidden": None},
+          "config": {"num_threads": 2, "schedule": "onecycle", "lr_classification": 0.01,
+                     "lr_regression": 0.0005, "weight_decay": 0.0005, "dropout": 0.5,
+                     "regression_dropout": 0.0, "batch_size": 32, "augment": False, "epochs": 8,
+                     "patience": 3}}
+    card = bench.regressor_card("containers", ck, {"seconds": 3000, "train_rows": 23040,
+                                                   "val_rows": 2560,
+                                                   "final": {"val_regression_error": 0.1}},
+                                EV, Train(), 1_200_000, "DATA CMD", "TRAIN CMD")
+    assert "| (a) held-out shapes | 6400 | 11.0% | 13.2% |" in card
+    assert "| validation (training split) | 2560 | 10.0% | - |" in card
+    assert "DATA CMD" in card and "TRAIN CMD" in card and "50.0 min" in card
+    assert "25600 sketches of 32000 shapes" in card
+
+
+def test_chunked_readings_take_the_continuous_parameters_from_a_regressor(bench, tmp_path):
+    import numpy as np
+
+    from test_suggest import random_checkpoint
+
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.suggest import load_network, regression_checkpoint
+    from shapefam.sketch2pm.train import images_to_input
+
+    model = load_network(random_checkpoint("jewelry", tmp_path / "j.pt"))
+    reg = load_network(regression_checkpoint(random_checkpoint("jewelry", tmp_path / "w.pt",
+                                                               image_size=48), tmp_path / "r.pt"))
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (7, 32, 32)).astype(np.uint8)
+    fine = rng.integers(0, 256, (7, 48, 48)).astype(np.uint8)
+    cont, probs = bench.readings_in_chunks(model, images, chunk=3, regressor=reg, fine=fine)
+    want, want_probs = SketchPredictor(model, preprocess=False, regressor=reg).read(
+        images_to_input(images, 32), images_to_input(fine, 48))
+    assert np.allclose(cont, want.numpy(), atol=1e-5)
+    assert all(np.allclose(a, b.numpy(), atol=1e-5) for a, b in zip(probs, want_probs))
