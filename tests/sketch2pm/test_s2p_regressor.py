@@ -222,3 +222,18 @@ def test_cli_suggest_reads_the_regressor_beside_the_model_unless_told(tmp_path, 
                  str(tmp_path / "x"), "--model", str(model), "--regressor",
                  str(tmp_path / "missing.pt")]) == 2
     assert "missing.pt" in capsys.readouterr().err
+
+
+def test_a_regressor_of_the_classifiers_side_reads_their_drawing(toy_nets, toy_pair, tmp_path):
+    model_path, _, _ = toy_nets
+    same = train(TrainConfig.fast(image_size=32, seed=2, phases=("regression",),
+                                  regression_start="random", **TINY), toy_pair[0], tmp_path / "same")
+    reg = load_network(regression_checkpoint(same.best_checkpoint, tmp_path / "r.pt"))
+    pred = SketchPredictor(load_network(model_path), backend="torch", regressor=reg)
+    sketch = np.full((120, 120), 255, np.uint8)
+    sketch[20:100, 30:34] = 0
+    p = pred.predict(sketch)
+    assert p.regression_image is p.image  # prepared once
+    with torch.no_grad():
+        want = reg(images_to_input(p.image[None], 32)).continuous[0].numpy()
+    assert np.allclose(p.continuous, want, atol=1e-5)

@@ -173,6 +173,12 @@ class SketchPredictor:
                              field="preprocess")
         return self._prepare(image, self.regression_side, self.regressor_meta)
 
+    def _same_drawing(self) -> bool:
+        """Whether the regression network reads the very drawing the classifiers read (same
+        side, same stroke edges): then the sketch is prepared once."""
+        return (self.regression_side == self.spec.image_size and
+                bool(self.regressor_meta.get("antialias", False)) == bool(self.meta.get("antialias", False)))
+
     def _prepare(self, image, size: int, meta: dict) -> np.ndarray:
         if self.preprocess:
             return preprocess_sketch(image, size, stroke_width=self.stroke_width,
@@ -195,7 +201,8 @@ class SketchPredictor:
             raise InputError(f"images differ in size {sorted(sizes)}", field="images")
         fine_images = fine = None
         if self.regressor is not None:
-            fine_images = [self.prepare_regression(im) for im in images]
+            fine_images = (prepared if self._same_drawing() else
+                           [self.prepare_regression(im) for im in images])
             fine = images_to_input(np.stack(fine_images), self.regression_side)
         cont, probs_t = self.read(images_to_input(np.stack(prepared), self.spec.image_size), fine)
         cont = cont.numpy()
