@@ -370,7 +370,8 @@ def cmd_ship_regressor(args) -> None:
          "image_size": size, "test": ev}, indent=1, default=float))
     (dst / "MODEL_CARD.md").write_text(
         regressor_card(args.ruleset, ck, metrics, ev, train, (dst / "model.pt").stat().st_size,
-                       args.data_command, args.train_command))
+                       args.data_command, args.train_command, model.spec.image_size,
+                       getattr(model.spec, "regression_image_size", None)))
     card = MODELS / args.ruleset / "MODEL_CARD.md"
     if card.is_file():
         card.write_text(with_regressor_note(card.read_text(), size, ev))
@@ -392,8 +393,8 @@ def with_regressor_note(card: str, size: int, ev: dict) -> str:
         b = ev.get("test_b")
         if b:
             figures += f"; (b) {_regr(b['with_regressor'])} against {_regr(b['model_alone'])}"
-    line = (f"{REGRESSOR_NOTE} from the regression network in `regression/` ({size} x {size} "
-            "input, its own drawing of the sketch; card: `regression/MODEL_CARD.md`), not from "
+    line = (f"{REGRESSOR_NOTE} from the regression network in `regression/` (reading the "
+            f"sketch at {size} x {size}; card: `regression/MODEL_CARD.md`), not from "
             f"this network's regression branch{figures}. The metrics table below is this "
             "network's own.")
     lines = [ln for ln in card.splitlines() if not ln.startswith(REGRESSOR_NOTE)]
@@ -401,9 +402,19 @@ def with_regressor_note(card: str, size: int, ev: dict) -> str:
     return "\n".join(lines[:at] + [line] + lines[at:]) + "\n"
 
 
-def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_command) -> str:
+def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_command,
+                   model_side: int = 128, model_regression_side: int | None = None) -> str:
+    """The regression network's card; ``model_side`` / ``model_regression_side``: the side the
+    model's classifiers read and the one its own regression branch read."""
     spec, cfg = ck["spec"], ck["config"]
     size = spec["image_size"]
+    own = model_regression_side or model_side
+    if size > model_side:
+        reads = (f"its own drawing of the sketch, {size} x {size} (the classifiers read "
+                 f"{model_side} x {model_side}, the model's own regression branch {own} x {own})")
+    else:
+        reads = (f"the classifiers' {size} x {size} drawing at full size (the model's own "
+                 f"regression branch reads it reduced to {own} x {own})")
     rows = ["| set | sketches | regression error (this network) | the model's own regression branch |",
             "|---|---|---|---|"]
     names = {"test_a": "(a) held-out shapes", "test_b": "(b) human-like style"}
@@ -418,10 +429,10 @@ def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_
         f"# Model card: sketch -> continuous parameters, rule set `{ruleset}` (regression network)",
         "",
         f"The continuous parameters of the shipped `{ruleset}` model come from this network; the "
-        "discrete ones from the classifiers in `../model.pt`. It reads its own drawing of the "
-        f"sketch, {size} x {size} (the classifiers read 128 x 128): drawings that match to a "
-        "stroke's width at 128 px lie 4-7 % of the ranges apart, and a finer drawing separates "
-        "them (docs/sketch2pm.md, \"A finer drawing for the regression branch\").",
+        f"discrete ones from the classifiers in `../model.pt`. It reads {reads}: drawings that "
+        "match to a stroke's width at a coarse side can lie several per cent of the ranges "
+        "apart, and a finer drawing separates them (docs/sketch2pm.md, \"A finer drawing for the "
+        "regression branch\").",
         "",
         f"* **Network**: the regression branch of a two-branch network (`{spec['backbone']}` "
         f"backbone, fully connected {spec.get('hidden') or 'default'}, sigmoid outputs, the "
@@ -441,10 +452,11 @@ def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_
         *rows,
         "",
         "Both columns read the same sketches: this network its drawings at "
-        f"{size} px, the model's own branch the same shapes drawn at 128 px (rows paired by shape). "
+        f"{size} px, the model's own branch the same shapes drawn at {model_side} px (rows paired "
+        "by shape). "
         "Regression error: mean |predicted - true| over the applicable continuous parameters, each "
         "normalized to [0, 1] by its range; 'visible' leaves out the parameters the sketch view "
-        "cannot show. Issue target: (a) <= 1.5 % (thesis: 1.7 % for containers on its own data).",
+        "cannot show. Issue target: (a) <= 1.5 %.",
         "",
         "Made by `python benchmarks/sketch2pm.py --work WORK ship-regressor --ruleset "
         f"{ruleset} --run RUN` (WORK/{ruleset}/PART_{size} hold the {size} px sets). Tested by "
