@@ -331,10 +331,8 @@ def cmd_ship_regressor(args) -> None:
     own regression branch on the same test sketches, with its model card; a note on the main
     card says where the continuous parameters come from."""
     from shapefam.nn.checkpoint import load_checkpoint
-    from shapefam.procedural import get_ruleset
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.evaluate import evaluate_model
-    from shapefam.sketch2pm.predict import REGRESSOR_DIR, SketchPredictor
+    from shapefam.sketch2pm.predict import REGRESSOR_DIR
     from shapefam.sketch2pm.suggest import load_network, regression_checkpoint
 
     w = work_dir(args) / args.ruleset
@@ -348,20 +346,8 @@ def cmd_ship_regressor(args) -> None:
     size = int(ck["spec"]["image_size"])
     regression_checkpoint(run / "checkpoints" / "best.pt", dst / "model.pt")
     export_graphs(dst / "model.pt", data_dir(w, "train", size))
-    rs = get_ruleset(args.ruleset)
-    model, reg = load_network(model_path), load_network(dst / "model.pt")
-    ev = {}
-    for part in ("test_a", "test_b"):
-        coarse, fine = data_dir(w, part, model.spec.image_size), data_dir(w, part, size)
-        if not ((coarse / "manifest.json").is_file() and (fine / "manifest.json").is_file()):
-            continue
-        cds, fds = SketchDataset(coarse), SketchDataset(fine)
-        with_reg = evaluate_model(SketchPredictor(model, preprocess=False, regressor=reg), cds, rs,
-                                  fine_dataset=fds)
-        own = evaluate_model(SketchPredictor(model, preprocess=False), cds, rs)
-        ev[part] = {"with_regressor": with_reg, "model_alone": own}
-        log.info("%s %s: regression error %.4f with the %d px network, %.4f with the model's own",
-                 args.ruleset, part, with_reg["regression_error"], size, own["regression_error"])
+    model = load_network(model_path)
+    ev = regressor_metrics(w, args.ruleset, model, load_network(dst / "model.pt"))
     metrics = json.loads((run / "metrics.json").read_text())
     train = SketchDataset(data_dir(w, "train", size))
     (dst / "metrics.json").write_text(json.dumps(
@@ -376,6 +362,50 @@ def cmd_ship_regressor(args) -> None:
     if card.is_file():
         card.write_text(with_regressor_note(card.read_text(), size, ev))
     log.info("shipped %s: %s", dst / "model.pt", {p: e["with_regressor"] for p, e in ev.items()})
+
+
+def regressor_metrics(w: Path, ruleset: str, model, reg) -> dict:
+    """Test sets (a) and (b) read by ``model``'s classifiers with ``reg`` giving the continuous
+    parameters (its drawings from WORK/R/PART_SIZE, rows paired by shape), beside ``model``
+    alone on the same sketches."""
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.evaluate import evaluate_model
+    from shapefam.sketch2pm.predict import SketchPredictor
+
+    rs, size = get_ruleset(ruleset), reg.spec.image_size
+    ev = {}
+    for part in ("test_a", "test_b"):
+        coarse, fine = data_dir(w, part, model.spec.image_size), data_dir(w, part, size)
+        if not ((coarse / "manifest.json").is_file() and (fine / "manifest.json").is_file()):
+            continue
+        cds, fds = SketchDataset(coarse), SketchDataset(fine)
+        with_reg = evaluate_model(SketchPredictor(model, preprocess=False, regressor=reg), cds, rs,
+                                  fine_dataset=fds)
+        own = evaluate_model(SketchPredictor(model, preprocess=False), cds, rs)
+        ev[part] = {"with_regressor": with_reg, "model_alone": own}
+        log.info("%s %s (%d sketches): regression error %.4f with the %d px network, %.4f with "
+                 "the model's own; top-1 %.4f", ruleset, part, own["n"], with_reg["regression_error"],
+                 size, own["regression_error"], with_reg.get("top1", float("nan")))
+    return ev
+
+
+def cmd_measure_regressor(args) -> None:
+    """A run's regression branch beside the shipped model, measured without shipping it."""
+    import tempfile
+
+    import torch
+
+    torch.set_num_threads(args.threads)
+    from shapefam.sketch2pm.suggest import load_network, regression_checkpoint
+
+    with tempfile.TemporaryDirectory() as tmp:
+        reg = load_network(regression_checkpoint(Path(args.run) / "checkpoints" / "best.pt",
+                                                 Path(tmp) / "regression.pt"))
+    model = load_network(MODELS / args.ruleset / "model.pt")
+    ev = regressor_metrics(work_dir(args) / args.ruleset, args.ruleset, model, reg)
+    print(json.dumps({p: {k: {m: round(v, 4) for m, v in e[k].items()} for k in e}
+                      for p, e in ev.items()}, indent=1))
 
 
 REGRESSOR_NOTE = "* **Continuous parameters**:"
@@ -1609,6 +1639,11 @@ def main(argv=None) -> None:
     p.add_argument("--data-command", required=True, help="how its data were made (for the card)")
     p.add_argument("--train-command", required=True, help="how it was trained (for the card)")
     p.set_defaults(func=cmd_ship_regressor)
+    p = sub.add_parser("measure-regressor", help="a run's regression branch beside the shipped "
+                       "model on test sets (a) and (b), without shipping it")
+    p.add_argument("--ruleset", required=True, choices=RULESETS)
+    p.add_argument("--run", required=True, help="the run folder (checkpoints/best.pt)")
+    p.set_defaults(func=cmd_measure_regressor)
     p = sub.add_parser("eval")
     p.add_argument("--rulesets", nargs="+", default=list(RULESETS))
     p.add_argument("--baselines", action="store_true")
