@@ -18,7 +18,7 @@ def register(subparsers) -> None:
     p.add_argument("--regressor", default="beside", metavar="PATH",
                    help="a network whose regression branch reads a finer drawing of the sketch "
                         "and gives the continuous parameters; default: the one stored beside "
-                        "the model (regression/model.pt; the shipped containers model has one); "
+                        "the model (regression/model.pt), if any; "
                         "'none': the model's own regression branch")
     p.add_argument("--formats", default="obj,glb,stl",
                    help="comma-separated mesh formats (obj, glb, stl, ply, off; default obj,glb,stl)")

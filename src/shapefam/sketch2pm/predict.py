@@ -23,7 +23,7 @@ log = logging.getLogger(__name__)
 
 MODEL_SETTING = "model"  # second_look default: the setting stored with the model, if any
 # a regression network that reads a finer drawing than the classifiers, in a folder of this
-# name beside a model file (the shipped containers model has one: docs/sketch2pm.md)
+# name beside a model file (docs/suggest.md, "A finer regression network")
 REGRESSOR_DIR = "regression"
 
 
