@@ -42,6 +42,9 @@
   parameters and picks the posterior-median scale under the uniform prior still errs by this
   much per length parameter (in units of the parameter's range). It assumes the drawing shows
   no scale at all; ``floor --slices scale`` measures what it does show.
+* ``doubled-strokes``: held-out drawings with every stroke drawn twice, a few pixels apart,
+  read by the shipped regression branch and by a finer regression network (``--regressor``):
+  how fragile each reading is to a hand that goes over its lines.
 * ``far-lookalikes``: each of N sampled shapes drawn as the training sketches are; from
   parameters moved away from its own (a Gaussian step of ``--sigma`` on every applicable
   normalized parameter), a compass search on the chamfer distance (``SketchFitter.fit``)
@@ -234,6 +237,19 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--name", help="entry name (default: the rule set)")
     p.set_defaults(func=cmd_far_lookalikes, key="far_lookalikes")
+    p = sub.add_parser("doubled-strokes", help="regression readings of drawings whose strokes "
+                       "are drawn twice: the shipped branch against a finer network")
+    p.add_argument("--ruleset", default="containers")
+    p.add_argument("--data", required=True, help="WORK/R holding test_a and test_a_SIZE (the "
+                                                 "finer network's side)")
+    p.add_argument("--regressor", required=True, help="a run folder or a regression network file")
+    p.add_argument("--model", help="checkpoint (default: the shipped model)")
+    p.add_argument("--gap", type=int, default=2, help="pixels between the two strokes at the "
+                                                      "finer side (default 2)")
+    p.add_argument("--limit", type=int, default=400)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--name", help="entry name (default: the rule set)")
+    p.set_defaults(func=cmd_doubled_strokes, key="doubled_strokes")
     p = sub.add_parser("draw-distance", help="how near the network's estimates draw to the sketch")
     p.add_argument("--data", required=True, help="a dataset folder, e.g. WORK/R/test_a")
     p.add_argument("--model", help="checkpoint (default: the shipped model)")
@@ -292,7 +308,7 @@ def main(argv=None) -> None:
         entries = results.setdefault(args.key, {})
         entries[args.name] = merge_drawings(entries.get(args.name), result)
     elif args.key in ("floor", "far_lookalikes", "draw_distance", "regression_views", "lookalikes", "confusions", "mirror", "real_pair", "second_look",
-                    "backends", "scale_known", "error_readings"):   # one entry per rule set (or --name)
+                    "backends", "scale_known", "error_readings", "doubled_strokes"):   # one entry per rule set (or --name)
         results.setdefault(args.key, {})[getattr(args, "name", None) or args.ruleset] = result
     else:
         results[args.key] = result

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -134,6 +135,74 @@ def cmd_far_lookalikes(args) -> dict:
         print(r, flush=True)
     return {"ruleset": args.ruleset, "shapes": args.shapes, "evaluations": args.evaluations,
             "sigma": args.sigma, "size": args.size, "seed": args.seed, "rows": rows}
+
+
+def doubled_strokes(image: np.ndarray, gap: int, scale: int = 4) -> np.ndarray:
+    """A drawing with every stroke drawn twice, as a hand that goes over its lines: the image
+    enlarged ``scale`` times (nearest) and its ink joined by the same ink shifted ``gap``
+    enlarged pixels down and ``gap // 2`` right. 255 paper, 0 ink; gap 0 only enlarges."""
+    import cv2
+
+    side = image.shape[0] * scale
+    ink = cv2.resize(image, (side, side), interpolation=cv2.INTER_NEAREST) < 128
+    if gap:
+        shifted = np.zeros_like(ink)
+        shifted[gap:, gap // 2:] = ink[:side - gap, :side - gap // 2]
+        ink = ink | shifted
+    return np.where(ink, 0, 255).astype(np.uint8)
+
+
+def cmd_doubled_strokes(args) -> dict:
+    """Held-out drawings with every stroke drawn twice, prepared at the model's side and at a
+    finer regression network's: how much each regression reading loses, per parameter."""
+    import tempfile
+
+    import torch
+
+    from shapefam.procedural import get_ruleset
+    from shapefam.sketch.shards import SketchDataset
+    from shapefam.sketch2pm.evaluate import positions_of
+    from shapefam.sketch2pm.predict import SketchPredictor
+    from shapefam.sketch2pm.preprocess import preprocess_sketch
+    from shapefam.sketch2pm.suggest import load_network, regression_checkpoint, shipped_models
+    from shapefam.sketch2pm.train import images_to_input
+
+    torch.set_num_threads(getattr(args, "threads", 1))
+    model = load_network(args.model or shipped_models()[args.ruleset])
+    path = Path(args.regressor)
+    with tempfile.TemporaryDirectory() as tmp:
+        if path.is_dir():  # a run folder: its regression branch alone
+            path = regression_checkpoint(path / "checkpoints" / "best.pt", Path(tmp) / "r.pt")
+        reg = load_network(path)
+    side, fine_side = model.spec.image_size, reg.spec.image_size
+    fine = SketchDataset(Path(args.data) / f"test_a_{fine_side}")
+    b = fine.batch(np.arange(min(args.limit, len(fine))))
+    pred = SketchPredictor(model, preprocess=False)
+    names = [p.name for p in get_ruleset(args.ruleset).space.continuous]
+    t, m = b["continuous"], np.asarray(b["mask"], bool)
+    readings, rows = {}, []
+    for gap in (0, args.gap):
+        # drawn twice at four times the finer side: the gap is args.gap pixels there
+        src = [doubled_strokes(im, 4 * gap) for im in b["images"]]
+        coarse = np.stack([preprocess_sketch(s, side) for s in src])
+        finer = np.stack([preprocess_sketch(s, fine_side) for s in src])
+        with torch.no_grad():
+            own = pred.read(images_to_input(coarse, side))[0].numpy()
+            new = reg(images_to_input(finer, fine_side), branches=("regression",)).continuous.numpy()
+        readings[gap] = (own, new)
+        rows.append({"gap_px": gap, "model": float(np.abs(own - t)[m].mean()),
+                     "regressor": float(np.abs(new - t)[m].mean())})
+        print(rows[-1], flush=True)
+    rises = {}
+    for k, who in ((0, "model"), (1, "regressor")):
+        err = [np.abs(readings[g][k] - t) for g in (0, args.gap)]
+        rises[who] = {n: float(err[1][m[:, j], j].mean() - err[0][m[:, j], j].mean())
+                      for j, n in enumerate(names) if m[:, j].any()}
+    # the shapes of the coarse set are the same ones (checked: every row pairs)
+    positions_of(b["shape_id"], b["variant"], SketchDataset(Path(args.data) / "test_a"))
+    return {"ruleset": args.ruleset, "sketches": int(len(t)), "model_px": side,
+            "regressor_px": fine_side, "regressor": str(args.regressor), "rows": rows,
+            "rises": rises}
 
 
 def cmd_floor(args) -> dict:
@@ -358,6 +427,27 @@ def _md_far_lookalikes(res: dict) -> list[str]:
     return lines
 
 
+def _md_doubled_strokes(res: dict) -> list[str]:
+    lines: list[str] = []
+    for r, d in res.get("doubled_strokes", {}).items():
+        gap = d["rows"][-1]["gap_px"]
+        lines += [f"## Doubled strokes: {r} (`doubled-strokes`)", "",
+                  f"{d['sketches']} held-out drawings (test set (a) at {d['regressor_px']} px), "
+                  f"every stroke drawn a second time {gap} px away (at {d['regressor_px']} px), "
+                  f"prepared at {d['model_px']} px for the shipped model's own regression branch "
+                  f"and at {d['regressor_px']} px for the regression network "
+                  f"{d['regressor']}: a hand that goes over its lines.", "",
+                  "| strokes | shipped branch | finer network |", "|---|---|---|"]
+        for row in d["rows"]:
+            what = "once" if row["gap_px"] == 0 else f"twice, {row['gap_px']} px apart"
+            lines.append(f"| {what} | {_pct(row['model'])} | {_pct(row['regressor'])} |")
+        top = sorted(d["rises"]["regressor"].items(), key=lambda kv: -kv[1])[:5]
+        lines += ["", "Largest rises of the finer network's error (points of the range; the "
+                  "shipped branch's beside): " + ", ".join(
+                      f"`{n}` {100 * v:+.1f} ({100 * d['rises']['model'][n]:+.1f})" for n, v in top), ""]
+    return lines
+
+
 def _md_lookalikes(res: dict) -> list[str]:
     lines: list[str] = []
     for r, d in res.get("lookalikes", {}).items():
@@ -395,4 +485,5 @@ def _md_lookalikes(res: dict) -> list[str]:
 
 
 # markdown sections of this theme, in the order they are written
-SECTIONS = [_md_scale_floor, _md_floor, _md_draw_distance, _md_far_lookalikes, _md_lookalikes]
+SECTIONS = [_md_scale_floor, _md_floor, _md_draw_distance, _md_far_lookalikes, _md_lookalikes,
+            _md_doubled_strokes]

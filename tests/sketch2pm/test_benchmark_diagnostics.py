@@ -410,3 +410,36 @@ def test_error_readings_measure_one_difference_against_the_range_the_value_and_b
     text = bench.markdown({"error_readings": {"toy": {
         "model": "m.pt", "data": "d", "sketches": 2, "pooled": r, "per_parameter": {"size": r}}}})
     assert "Readings of the regression error: toy" in text and "| size | 12.5% |" in text
+
+
+def test_doubled_strokes_draws_each_stroke_twice_and_only_adds_ink(bench):
+    img = drawing((4, 28, 10, 11))
+    once, twice = bench.doubled_strokes(img, 0), bench.doubled_strokes(img, 8)
+    assert once.shape == twice.shape == (128, 128)
+    assert (once == 0).sum() == 16 * (img == 0).sum()
+    assert ((once == 0) <= (twice == 0)).all() and (twice == 0).sum() > (once == 0).sum()
+    assert (twice[40, 44:48] == 0).all() and (once[40, 44:48] == 255).all()  # the copy, 4 px right
+
+
+def test_doubled_strokes_reads_both_networks_and_writes_its_section(bench, tmp_path):
+    from shapefam.sketch2pm.evaluate import DatasetPlan, generate_datasets
+    from shapefam.sketch2pm.suggest import regression_checkpoint
+    from test_suggest import random_checkpoint
+
+    for size in (32, 48):
+        generate_datasets("containers", tmp_path / f"d{size}",
+                          DatasetPlan(shapes=10, human_shapes=0, image_size=size), parts=("train",))
+    (tmp_path / "d32" / "test_a").rename(tmp_path / "test_a")
+    (tmp_path / "d48" / "test_a").rename(tmp_path / "test_a_48")
+    model = random_checkpoint("containers", tmp_path / "m.pt", image_size=32)
+    reg = regression_checkpoint(random_checkpoint("containers", tmp_path / "w.pt", image_size=48),
+                                tmp_path / "r.pt")
+    args = argparse.Namespace(ruleset="containers", data=str(tmp_path), regressor=str(reg),
+                              model=str(model), gap=2, limit=50, threads=1)
+    res = bench.cmd_doubled_strokes(args)
+    assert [r["gap_px"] for r in res["rows"]] == [0, 2] and res["sketches"] == 2
+    assert res["model_px"] == 32 and res["regressor_px"] == 48
+    assert all(0 <= r[k] <= 1 for r in res["rows"] for k in ("model", "regressor"))
+    assert set(res["rises"]["model"]) == set(res["rises"]["regressor"]) and res["rises"]["model"]
+    text = bench.markdown({"doubled_strokes": {"containers": res}})
+    assert "Doubled strokes: containers" in text and "| twice, 2 px apart |" in text
