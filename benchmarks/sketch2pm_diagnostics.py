@@ -240,8 +240,8 @@ def main(argv=None) -> None:
     p = sub.add_parser("doubled-strokes", help="regression readings of drawings whose strokes "
                        "are drawn twice: the shipped branch against a finer network")
     p.add_argument("--ruleset", default="containers")
-    p.add_argument("--data", required=True, help="WORK/R holding test_a and test_a_SIZE (the "
-                                                 "finer network's side)")
+    p.add_argument("--data", required=True, help="WORK/R holding test_a_SIZE (test set (a) "
+                                                 "drawn at the finer network's side)")
     p.add_argument("--regressor", required=True, help="a run folder or a regression network file")
     p.add_argument("--model", help="checkpoint (default: the shipped model)")
     p.add_argument("--gap", type=int, default=2, help="pixels between the two strokes at the "

@@ -154,14 +154,14 @@ def doubled_strokes(image: np.ndarray, gap: int, scale: int = 4) -> np.ndarray:
 
 def cmd_doubled_strokes(args) -> dict:
     """Held-out drawings with every stroke drawn twice, prepared at the model's side and at a
-    finer regression network's: how much each regression reading loses, per parameter."""
+    finer regression network's (both from the drawings of ``DATA/test_a_SIZE``, SIZE the
+    network's side): how much each regression reading loses, per parameter."""
     import tempfile
 
     import torch
 
     from shapefam.procedural import get_ruleset
     from shapefam.sketch.shards import SketchDataset
-    from shapefam.sketch2pm.evaluate import positions_of
     from shapefam.sketch2pm.predict import SketchPredictor
     from shapefam.sketch2pm.preprocess import preprocess_sketch
     from shapefam.sketch2pm.suggest import load_network, regression_checkpoint, shipped_models
@@ -198,8 +198,6 @@ def cmd_doubled_strokes(args) -> dict:
         err = [np.abs(readings[g][k] - t) for g in (0, args.gap)]
         rises[who] = {n: float(err[1][m[:, j], j].mean() - err[0][m[:, j], j].mean())
                       for j, n in enumerate(names) if m[:, j].any()}
-    # the shapes of the coarse set are the same ones (checked: every row pairs)
-    positions_of(b["shape_id"], b["variant"], SketchDataset(Path(args.data) / "test_a"))
     return {"ruleset": args.ruleset, "sketches": int(len(t)), "model_px": side,
             "regressor_px": fine_side, "regressor": str(args.regressor), "rows": rows,
             "rises": rises}

@@ -426,10 +426,8 @@ def test_doubled_strokes_reads_both_networks_and_writes_its_section(bench, tmp_p
     from shapefam.sketch2pm.suggest import regression_checkpoint
     from test_suggest import random_checkpoint
 
-    for size in (32, 48):
-        generate_datasets("containers", tmp_path / f"d{size}",
-                          DatasetPlan(shapes=10, human_shapes=0, image_size=size), parts=("train",))
-    (tmp_path / "d32" / "test_a").rename(tmp_path / "test_a")
+    generate_datasets("containers", tmp_path / "d48", DatasetPlan(shapes=10, human_shapes=0,
+                                                                  image_size=48), parts=("test_a",))
     (tmp_path / "d48" / "test_a").rename(tmp_path / "test_a_48")
     model = random_checkpoint("containers", tmp_path / "m.pt", image_size=32)
     reg = regression_checkpoint(random_checkpoint("containers", tmp_path / "w.pt", image_size=48),
