@@ -357,7 +357,8 @@ def cmd_ship_regressor(args) -> None:
     (dst / "MODEL_CARD.md").write_text(
         regressor_card(args.ruleset, ck, metrics, ev, train, (dst / "model.pt").stat().st_size,
                        args.data_command, args.train_command, model.spec.image_size,
-                       getattr(model.spec, "regression_image_size", None)))
+                       getattr(model.spec, "regression_image_size", None),
+                       (dst / "int8").is_dir()))
     card = MODELS / args.ruleset / "MODEL_CARD.md"
     if card.is_file():
         card.write_text(with_regressor_note(card.read_text(), size, ev))
@@ -432,12 +433,23 @@ def with_regressor_note(card: str, size: int, ev: dict) -> str:
     return "\n".join(lines[:at] + [line] + lines[at:]) + "\n"
 
 
+REGRESSION_STARTS_WORDS = {"random": "trained from random weights",
+                           "classifier": "started from the classifier of its run's init checkpoint",
+                           "checkpoint": "fine-tuned from the regression branch of its run's "
+                                         "init checkpoint"}
+
+
 def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_command,
-                   model_side: int = 128, model_regression_side: int | None = None) -> str:
+                   model_side: int = 128, model_regression_side: int | None = None,
+                   int8_graphs: bool = True) -> str:
     """The regression network's card; ``model_side`` / ``model_regression_side``: the side the
-    model's classifiers read and the one its own regression branch read."""
+    model's classifiers read and the one its own regression branch read; ``int8_graphs``:
+    whether its int8 graph was exported."""
     spec, cfg = ck["spec"], ck["config"]
     size = spec["image_size"]
+    start = REGRESSION_STARTS_WORDS.get(cfg.get("regression_start", "classifier"), "")
+    backend = ("int8 graph in `int8/` (static QDQ quantization calibrated on 64 training "
+               "sketches), run by onnxruntime" if int8_graphs else "run by torch (no int8 graph)")
     own = model_regression_side or model_side
     if size > model_side:
         reads = (f"its own drawing of the sketch, {size} x {size} (the classifiers read "
@@ -466,9 +478,8 @@ def regressor_card(ruleset, ck, metrics, ev, train, nbytes, data_command, train_
         "",
         f"* **Network**: the regression branch of a two-branch network (`{spec['backbone']}` "
         f"backbone, fully connected {spec.get('hidden') or 'default'}, sigmoid outputs, the "
-        f"masked squared loss of Eq. 2.4), {size} x {size} input, trained from random weights; "
-        f"weights stored as int8 with per-channel scales ({nbytes / 1e6:.1f} MB); int8 graph in "
-        "`int8/` (static QDQ quantization calibrated on 64 training sketches), run by onnxruntime.",
+        f"masked squared loss of Eq. 2.4), {size} x {size} input, {start}; weights stored as "
+        f"int8 with per-channel scales ({nbytes / 1e6:.1f} MB); {backend}.",
         f"* **Data**: synthetic line drawings of `{ruleset}` shapes drawn at {size} px, "
         f"{len(train)} sketches of {train.manifest.get('num_shapes')} shapes (seeds % 5 == 0 held "
         "out as test set (a), the same shapes as the classifiers' test set (a)); test set (b): "

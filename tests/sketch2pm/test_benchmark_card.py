@@ -343,7 +343,7 @@ def test_regressor_card_compares_both_readings_of_the_same_sketches(bench):
           "config": {"num_threads": 2, "schedule": "onecycle", "lr_classification": 0.01,
                      "lr_regression": 0.0005, "weight_decay": 0.0005, "dropout": 0.5,
                      "regression_dropout": 0.0, "batch_size": 32, "augment": False, "epochs": 8,
-                     "patience": 3}}
+                     "patience": 3, "regression_start": "checkpoint"}}
     card = bench.regressor_card("containers", ck, {"seconds": 3000, "train_rows": 23040,
                                                    "val_rows": 2560,
                                                    "final": {"val_regression_error": 0.1}},
@@ -352,6 +352,11 @@ def test_regressor_card_compares_both_readings_of_the_same_sketches(bench):
     assert "| validation (training split) | 2560 | 10.0% | - |" in card
     assert "DATA CMD" in card and "TRAIN CMD" in card and "50.0 min" in card
     assert "25600 sketches of 32000 shapes" in card
+    assert "fine-tuned from the regression branch" in card and "run by onnxruntime" in card
+    other = bench.regressor_card("containers", {**ck, "config": {**ck["config"],
+                                                                 "regression_start": "random"}},
+                                 {"seconds": 60}, EV, Train(), 1, "D", "T", int8_graphs=False)
+    assert "trained from random weights" in other and "run by torch (no int8 graph)" in other
 
 
 def test_chunked_readings_take_the_continuous_parameters_from_a_regressor(bench, tmp_path):
