@@ -181,3 +181,20 @@ def test_backends_agree_on_a_real_mesh(shared_data):
         fa, fb = a.render(cams, outputs=("face_id",)), b.render(cams, outputs=("face_id",))
     assert (fa["face_id"] == fb["face_id"]).mean() >= 0.99
     assert (fa["face_id"] >= 0).mean() > 0.05
+
+
+def test_centroid_up_makes_views_independent_of_the_pose():
+    from shapefam.datasets.families import make_shape
+
+    shape = make_shape("chairs", 3)
+    posed = make_shape("chairs", 3, rotate="so3")
+    R = np.asarray(posed.metadata["rotation"])
+    fids = np.arange(0, len(shape.mesh.faces), max(1, len(shape.mesh.faces) // 6))[:6]
+    views, dirs = local_views(shape.mesh, fids, resolution=48, up="centroid", return_directions=True)
+    turned = local_views(posed.mesh, fids, resolution=48, up="centroid", directions=dirs @ R.T)
+    world = local_views(posed.mesh, fids, resolution=48, up="world", directions=dirs @ R.T)
+    # the same cameras turned with the shape: equal images up to rasterization at the edges
+    assert np.abs(turned - views).mean() < 0.01
+    assert np.abs(world - views).mean() > 5 * np.abs(turned - views).mean()
+    with pytest.raises(InputError, match="up"):
+        local_views(shape.mesh, fids[:1], resolution=16, up="north")

@@ -210,8 +210,18 @@ def select_view_directions(mesh, points, face_ids=None, *, num_directions: int =
             renderer.close()
 
 
+def _up_in_view(up: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``up`` made perpendicular to the viewing axis ``u``; +Y (or +Z) where it is too close
+    to the axis to give a roll."""
+    w = up - (up @ u) * u
+    if np.linalg.norm(w) <= 1e-3 * max(np.linalg.norm(up), 1e-12):
+        w = np.array([0.0, 1.0, 0.0]) if abs(u[1]) < 0.99 else np.array([0.0, 0.0, 1.0])
+        w = w - (w @ u) * u
+    return w / np.linalg.norm(w)
+
+
 def local_view_cameras(points, directions, radius: float, *, distances=(0.25, 0.5, 0.75),
-                       resolution: int = 227, fov_y_deg: float = LOCAL_FOV_Y_DEG) -> list:
+                       resolution: int = 227, fov_y_deg: float = LOCAL_FOV_Y_DEG, up=None) -> list:
     """The K*M local cameras per point, point-major: camera ``(i*K + k)*M + m``.
 
     Parameters
@@ -221,28 +231,42 @@ def local_view_cameras(points, directions, radius: float, *, distances=(0.25, 0.
         Unit vectors from each point towards its cameras (:func:`select_view_directions`).
     radius : float
         Bounding-sphere radius R; camera m sits at ``distances[m] * R`` from the point.
+    up : (n, 3) float, optional
+        Each point's image "up" direction (projected perpendicular to each viewing axis);
+        default world +Y.
     """
     p = check_array("points", points, shape=(None, 3), dtype_kind="f", finite=True)
     d = check_array("directions", directions, shape=(len(p), None, 3), dtype_kind="f",
                     finite=True)
+    ups = None if up is None else check_array("up", up, shape=(len(p), 3), dtype_kind="f", finite=True)
     if not radius > 0:
         raise InputError(f"must be positive, got {radius}", field="radius")
     cams = []
     for i in range(len(p)):
         for kk in range(d.shape[1]):
             u = d[i, kk] / np.linalg.norm(d[i, kk])
+            roll = {} if ups is None else {"up": _up_in_view(ups[i], u)}
             for s in distances:
                 dist = s * radius
                 cams.append(Camera.look_at(p[i] + dist * u, p[i], width=resolution,
                                            height=resolution, fov_y_deg=fov_y_deg,
-                                           near=0.01 * dist, far=dist + 2.0 * radius))
+                                           near=0.01 * dist, far=dist + 2.0 * radius, **roll))
     return cams
+
+
+def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(3,) area-weighted centroid of a triangle surface (moves with the shape under any
+    rigid motion, and does not depend on the tessellation as a vertex mean does)."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    total = area.sum()
+    return (tri.mean(axis=1) * area[:, None]).sum(0) / total if total > 0 else tri.reshape(-1, 3).mean(0)
 
 
 def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_directions: int = 150,
                 k: int = 3, distances=(0.25, 0.5, 0.75), rotations: int = 4, seed=0,
                 batch: int = 32, visibility_resolution: int = 256, backend: str | None = None,
-                directions=None, return_directions: bool = False):
+                directions=None, return_directions: bool = False, up: str = "world"):
     """Shaded local views around surface points (thesis 3.1.3; see the module docstring).
 
     Parameters
@@ -265,6 +289,11 @@ def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_direc
         of selecting them (:func:`select_view_directions`).
     return_directions : bool
         Also return the (n, k, 3) directions used.
+    up : str
+        The images' "up": ``"world"`` (+Y, the thesis's setting; a rotated shape gives rolled
+        views, which the in-plane rotations only partly cover) or ``"centroid"`` (towards the
+        shape's surface centroid, which turns with the shape: the roll of each view then no
+        longer depends on the shape's pose).
 
     Returns
     -------
@@ -277,6 +306,8 @@ def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_direc
     for name, value in (("resolution", resolution), ("batch", batch)):
         if not isinstance(value, (int, np.integer)) or value < 1:
             raise InputError(f"must be a positive integer, got {value!r}", field=name)
+    if up not in ("world", "centroid"):
+        raise InputError(f"must be 'world' or 'centroid', got {up!r}", field="up")
     distances = tuple(float(s) for s in distances)
     if not distances or min(distances) <= 0:
         raise InputError(f"need positive distances, got {distances}", field="distances")
@@ -296,10 +327,12 @@ def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_direc
         per_point = k * m
         views = np.empty((n, per_point * rotations, resolution, resolution), np.float32)
         _, radius = bounding_sphere(renderer.vertices)
+        centre = surface_centroid(renderer.vertices, renderer.faces) if up == "centroid" else None
         for start in range(0, n, batch):
             stop = min(n, start + batch)
+            ups = None if up == "world" else centre[None, :] - p[start:stop]
             cams = local_view_cameras(p[start:stop], dirs[start:stop], radius,
-                                      distances=distances, resolution=resolution)
+                                      distances=distances, resolution=resolution, up=ups)
             # no per-view frustum culling: measured, culling every view cost as much time
             # as it saved (faces outside a frustum are cheap for the rasteriser anyway)
             imgs = renderer.render(cams, outputs=("shaded",))["shaded"]
