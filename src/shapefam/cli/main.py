@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "suggest": "shapefam.cli.suggest",
     "dataset": "shapefam.cli.dataset",
     "serve": "shapefam.cli.serve",
+    "descriptors": "shapefam.cli.descriptors",
 }
 
 EXIT_INPUT_ERROR = 2

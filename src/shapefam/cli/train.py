@@ -3,6 +3,7 @@
     shapefam train sketch2pm --ruleset R --data DIR --out runs/NAME [options]
     shapefam train tu-berlin --out FILE.pt [options]     (sketch-domain pre-training)
     shapefam train refiner --data DIR --out runs/NAME [--init-from MODEL.pt] [options]
+    shapefam train descriptors --train VIEWS --val VIEWS --out runs/NAME [options]
 """
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import json
 import logging
 
 from shapefam.cli.progress import progress
+from shapefam.errors import InputError
 
 log = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("train", help="train networks (sketch2pm, tu-berlin pre-training)")
+    parser = subparsers.add_parser("train", help="train networks (sketch2pm, tu-berlin pre-training, "
+                                                 "refiner, descriptors)")
     sub = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
 
     p = sub.add_parser("sketch2pm", help="train a sketch -> procedural-parameters network")
@@ -112,6 +115,31 @@ def register(subparsers) -> None:
     r.add_argument("--seed", type=int, default=0)
     r.set_defaults(func=run_refiner)
 
+    d = sub.add_parser("descriptors", help="train the multi-view point-descriptor network (thesis 3.1)")
+    d.add_argument("--train", required=True, help="view set of the training shapes "
+                                                  "(shapefam descriptors views)")
+    d.add_argument("--val", required=True, help="view set of the validation shapes")
+    d.add_argument("--out", required=True, help="run folder (resumes when it holds a run)")
+    d.add_argument("--pairs", default="registration", choices=("registration", "truth"),
+                   help="training correspondences: part-based registration (the thesis) or the "
+                        "generator's exact ones (an upper bound)")
+    d.add_argument("--shape-pairs", type=int, default=400, help="random shape pairs to match")
+    d.add_argument("--steps", type=int, default=2000)
+    d.add_argument("--batch-pairs", type=int, default=32,
+                   help="corresponding pairs per step (as many non-corresponding ones are added)")
+    d.add_argument("--lr", type=float, default=1e-3)
+    d.add_argument("--eval-every", type=int, default=200)
+    d.add_argument("--patience", type=int, default=4)
+    d.add_argument("--width", type=int, default=16, help="channels of the first convolution")
+    d.add_argument("--pooling", default="max", choices=("max", "mean"))
+    d.add_argument("--rotations", type=int, default=1, choices=(1, 4),
+                   help="in-plane rotations pooled over (4: the thesis's 36 views; 1: the 9 "
+                        "rendered ones, turned at random in training)")
+    d.add_argument("--dim", type=int, default=128, help="descriptor size")
+    d.add_argument("--threads", type=int, default=2)
+    d.add_argument("--seed", type=int, default=0)
+    d.set_defaults(func=run_descriptors)
+
 
 def run_sketch2pm(args) -> int:
     from shapefam.sketch2pm.config import TrainConfig
@@ -180,4 +208,28 @@ def run_refiner(args) -> int:
                          seed=args.seed, progress=log.info)
     history = json.loads((out / "metrics.json").read_text())
     print(json.dumps({"checkpoint": str(best), **min(history, key=lambda h: h["error_after"])}))
+    return 0
+
+
+def run_descriptors(args) -> int:
+    from shapefam.descriptors.network import DescriptorNetConfig
+    from shapefam.descriptors.pairs import correspondence_pairs
+    from shapefam.descriptors.train import DescriptorTrainConfig, train_descriptors
+    from shapefam.descriptors.views import load_view_set
+
+    tconf, train = load_view_set(args.train)
+    vconf, val = load_view_set(args.val)
+    if (vconf.family, vconf.image_size) != (tconf.family, tconf.image_size):
+        raise InputError(f"the validation views ({vconf.family}, {vconf.image_size} px) differ from the "
+                         f"training views ({tconf.family}, {tconf.image_size} px)", field="--val")
+    net = DescriptorNetConfig(image_size=tconf.image_size, width=args.width, out_dim=args.dim,
+                              pooling=args.pooling, rotations=args.rotations)
+    config = DescriptorTrainConfig(steps=args.steps, batch_pairs=args.batch_pairs, lr=args.lr,
+                                   eval_every=args.eval_every, patience=args.patience, seed=args.seed,
+                                   threads=args.threads, net=net)
+    pairs = correspondence_pairs(tconf.family, train, shape_pairs=args.shape_pairs, method=args.pairs,
+                                 seed=args.seed, progress=progress)
+    best = train_descriptors(args.out, train, pairs, val, family=tconf.family, view_config=tconf.to_dict(),
+                             config=config, progress=progress)
+    print(json.dumps({"model": f"{args.out}/model.pt", "pairs": len(pairs), **best}))
     return 0

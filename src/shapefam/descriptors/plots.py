@@ -1,0 +1,61 @@
+"""Pictures of point correspondences (thesis Fig. 3.4): matched points share a colour.
+
+Shape A's points are coloured by where they lie (their position in A's bounding box as RGB);
+each point of B takes the colour of the point of A it is matched to. A good descriptor paints B
+with the same smooth colour field as A; noise shows as speckle.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["position_colours", "correspondence_png"]
+
+
+def position_colours(points: np.ndarray) -> np.ndarray:
+    """(n, 3) RGB in [0.1, 0.9] from each point's position in the points' bounding box."""
+    p = np.asarray(points, dtype=np.float64)
+    lo, hi = p.min(0), p.max(0)
+    return 0.1 + 0.8 * (p - lo) / np.maximum(hi - lo, 1e-12)
+
+
+def _panel(ax, shape, points, colours, title, azimuth, elevation):
+    from shapefam.datasets.families.gallery import _view, draw_shape
+
+    draw_shape(ax, type(shape)(mesh=shape.mesh, name=shape.name), azimuth=azimuth, elevation=elevation)
+    for coll in ax.collections:  # one light grey under the points, so their colours read
+        coll.set_facecolor((0.86, 0.86, 0.86))
+        coll.set_edgecolor((0.80, 0.80, 0.80))
+    V = _view(azimuth, elevation)
+    q = np.asarray(points) @ V.T
+    order = np.argsort(q[:, 2])
+    ax.scatter(q[order, 0], q[order, 1], s=9, c=colours[order], linewidths=0, zorder=4)
+    ax.set_title(title, fontsize=8)
+
+
+def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, azimuth=35.0,
+                       elevation=20.0, title: str | None = None, dpi=120) -> None:
+    """Write a two-panel PNG: A's points coloured by position, B's by their matched A point.
+
+    Parameters
+    ----------
+    shape_a, shape_b : Shape
+        Meshes (drawn faded under the points), in the pose the points are given in.
+    points_a : (n, 3) float and points_b : (m, 3) float
+    match_b : (m,) int
+        Index into ``points_a`` of each point of B's match.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = position_colours(points_a)
+    fig, axes = plt.subplots(1, 2, figsize=(7, 3.6))
+    _panel(axes[0], shape_a, points_a, colours, f"{shape_a.name} (colour = position)", azimuth, elevation)
+    _panel(axes[1], shape_b, points_b, colours[np.asarray(match_b)], f"{shape_b.name} (colour of its match)",
+           azimuth, elevation)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
