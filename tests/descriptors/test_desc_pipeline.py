@@ -222,3 +222,17 @@ def test_command_line_views_train_compute_and_match(tmp_path, capsys):
     assert main(["train", "descriptors", "--train", str(tmp_path / "train"), "--val", str(tmp_path / "other"),
                  "--out", str(tmp_path / "run2"), "--steps", "2"]) == 2
     assert "--val" in capsys.readouterr().err
+
+
+def test_hardest_negative_loss_picks_the_nearest_unblocked_partner():
+    from shapefam.descriptors.train import hardest_negative_loss
+
+    a = torch.tensor([[0.0, 0.0], [5.0, 0.0]])
+    b = torch.tensor([[0.0, 0.1], [0.0, 0.6]])  # b[1] lies near a[0]: a[0]'s hardest negative
+    blocked = torch.eye(2, dtype=torch.bool)
+    pos = (0.01 + (25.0 + 0.36)) / 2
+    # a[0] vs b[1]: D = 0.6 -> (1 - 0.6)^2; a[1] vs b[0]: D ~ 5 -> 0
+    want = (0.01 + 25.36 + 0.16 + 0.0) / 4
+    assert float(hardest_negative_loss(a, b, blocked)) == pytest.approx(want, rel=1e-5)
+    # with every partner blocked only the positives count
+    assert float(hardest_negative_loss(a, b, torch.ones(2, 2, dtype=torch.bool))) == pytest.approx(pos, rel=1e-5)

@@ -124,10 +124,15 @@ def register(subparsers) -> None:
                    help="training correspondences: part-based registration (the thesis) or the "
                         "generator's exact ones (an upper bound)")
     d.add_argument("--shape-pairs", type=int, default=400, help="random shape pairs to match")
-    d.add_argument("--steps", type=int, default=2000)
-    d.add_argument("--batch-pairs", type=int, default=32,
-                   help="corresponding pairs per step (as many non-corresponding ones are added)")
+    d.add_argument("--steps", type=int, default=1600)
+    d.add_argument("--batch-pairs", type=int, default=64,
+                   help="corresponding pairs per step, each with a non-corresponding partner (64 "
+                        "with --negatives hardest reads as many images as the thesis's 32 + 32)")
+    d.add_argument("--negatives", default="hardest", choices=("hardest", "random"),
+                   help="non-corresponding partners: the nearest other b in the batch (default) or "
+                        "a random far sample (one more image stack per pair)")
     d.add_argument("--lr", type=float, default=1e-3)
+    d.add_argument("--schedule", default="cosine", choices=("cosine", "constant"))
     d.add_argument("--eval-every", type=int, default=200)
     d.add_argument("--patience", type=int, default=4)
     d.add_argument("--width", type=int, default=16, help="channels of the first convolution")
@@ -225,6 +230,7 @@ def run_descriptors(args) -> int:
     net = DescriptorNetConfig(image_size=tconf.image_size, width=args.width, out_dim=args.dim,
                               pooling=args.pooling, rotations=args.rotations)
     config = DescriptorTrainConfig(steps=args.steps, batch_pairs=args.batch_pairs, lr=args.lr,
+                                   negatives=args.negatives, schedule=args.schedule,
                                    eval_every=args.eval_every, patience=args.patience, seed=args.seed,
                                    threads=args.threads, net=net)
     pairs = correspondence_pairs(tconf.family, train, shape_pairs=args.shape_pairs, method=args.pairs,

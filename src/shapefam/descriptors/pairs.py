@@ -17,6 +17,7 @@ samples), so the pose of the rendered views never enters the pairing.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -97,6 +98,7 @@ def correspondence_pairs(family: str, shapes: Sequence, *, shape_pairs: int, met
             return true_correspondence(sa, pts, sb)[0]
     cache: dict = {}
     rows = ([], [], [], [])
+    t0 = time.perf_counter()
     it = progress(chosen, total=len(chosen), desc="pairs", unit="pair") if progress else chosen
     for a, b in it:
         ua, ub = _unposed(family, shapes[a], cache), _unposed(family, shapes[b], cache)
@@ -115,7 +117,8 @@ def correspondence_pairs(family: str, shapes: Sequence, *, shape_pairs: int, met
         rows[2].append(np.full(keep.size, b))
         rows[3].append(nearest[keep])
     cat = [np.concatenate(r).astype(np.int64) for r in rows]
-    log.info("%d corresponding sample pairs from %d shape pairs (%s)", len(cat[0]), len(chosen), method)
+    log.info("%d corresponding sample pairs from %d shape pairs (%s, %.0f s)", len(cat[0]), len(chosen), method,
+             time.perf_counter() - t0)
     if len(cat[0]) == 0:
         raise InputError("no corresponding samples within the tolerance; sample more points per shape "
                          "or raise the tolerance", field="tolerance")

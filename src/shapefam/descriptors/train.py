@@ -3,11 +3,21 @@
     L(w) = sum_{(a,b) in C} D^2(X_a, X_b) + sum_{(a,c) not in C} max(m - D(X_a, X_c), 0)^2 + lambda ||w||^2
 
 Each step takes ``batch_pairs`` corresponding pairs (:mod:`shapefam.descriptors.pairs`) and as
-many non-corresponding ones, as the thesis does (32 + 32). A non-corresponding point ``c`` is a
-sample of the positive's shape lying farther than ``negative_distance`` (a fraction of the
-shape's bounding-box diagonal) from the true match: a neighbour of the match is not a wrong
-answer worth pushing away. Margin m = 1, lambda = 5e-4 (as L2 weight decay in Adam), Adam
-updates, as in the thesis; the thesis gives no step size.
+many non-corresponding ones, as the thesis does (32 + 32). The thesis does not say how it drew
+the non-corresponding ones; two ways (``negatives``):
+
+* ``"random"``: for each of ``batch_pairs`` further pairs (a, b), a sample ``c`` of b's shape
+  lying farther than ``negative_distance`` (a fraction of the shape's bounding-box diagonal) from
+  b: a neighbour of the match is not a wrong answer worth pushing away. Most such pairs are
+  already far apart in descriptor space, so they teach little.
+* ``"hardest"`` (default): no extra points; for each corresponding pair (a_i, b_i) of the batch,
+  the nearest b_j (j != i) in descriptor space is a_i's non-corresponding partner, as in
+  HardNet (Mishchuk et al. 2017). Same loss, same number of pairs, half the images per step.
+  Another pair's b_j is a different surface point (on another shape, or farther than
+  ``negative_distance`` from b_i on the same shape; closer ones are skipped).
+
+Margin m = 1, lambda = 5e-4 (as L2 weight decay in Adam), Adam updates, as in the thesis; the
+thesis gives no step size (``lr``, decayed to zero along a cosine with ``schedule="cosine"``).
 
 A run folder holds ``config.json``, ``checkpoints/last.pt`` (weights, optimizer, step, random
 states: ``train`` resumes from it), ``metrics.json`` (one row per evaluation on the validation
@@ -35,7 +45,8 @@ from shapefam.nn.checkpoint import load_checkpoint, save_checkpoint
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DescriptorTrainConfig", "contrastive_loss", "describe_views", "train_descriptors",
+__all__ = ["DescriptorTrainConfig", "contrastive_loss", "hardest_negative_loss", "describe_views",
+           "train_descriptors",
            "SELECT_METRIC"]
 
 SELECT_METRIC = "cmc@10"
@@ -45,12 +56,14 @@ SELECT_METRIC = "cmc@10"
 class DescriptorTrainConfig:
     """Settings of a descriptor training run (see the module docstring)."""
 
-    steps: int = 2000
-    batch_pairs: int = 32
+    steps: int = 1600
+    batch_pairs: int = 64
     lr: float = 1e-3
     weight_decay: float = 5e-4
     margin: float = 1.0
     negative_distance: float = 0.1
+    negatives: str = "hardest"
+    schedule: str = "cosine"
     augment: bool = True
     eval_every: int = 200
     patience: int = 4
@@ -69,6 +82,10 @@ class DescriptorTrainConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise InputError(f"must be a positive number, got {v!r}", field=name)
+        if self.negatives not in ("hardest", "random"):
+            raise InputError(f"must be 'hardest' or 'random', got {self.negatives!r}", field="negatives")
+        if self.schedule not in ("cosine", "constant"):
+            raise InputError(f"must be 'cosine' or 'constant', got {self.schedule!r}", field="schedule")
         if not (np.isfinite(self.weight_decay) and self.weight_decay >= 0):
             raise InputError(f"must be >= 0, got {self.weight_decay!r}", field="weight_decay")
 
@@ -84,6 +101,19 @@ def contrastive_loss(x_a: torch.Tensor, x_b: torch.Tensor, same: torch.Tensor, m
     d2 = ((x_a - x_b) ** 2).sum(dim=1)
     d = torch.sqrt(d2 + 1e-12)  # the epsilon keeps the gradient finite at D = 0
     return torch.where(same, d2, torch.clamp(margin - d, min=0.0) ** 2).mean()
+
+
+def hardest_negative_loss(x_a: torch.Tensor, x_b: torch.Tensor, blocked: torch.Tensor,
+                          margin: float = 1.0) -> torch.Tensor:
+    """Eq. 3.2 over P corresponding pairs (x_a[i], x_b[i]) and, as the P non-corresponding pairs,
+    each x_a[i] with its nearest x_b[j] not ``blocked[i, j]`` (the pairs averaged, as in
+    :func:`contrastive_loss`)."""
+    d2 = torch.cdist(x_a, x_b).pow(2)
+    pos = torch.diagonal(d2)
+    far = d2.masked_fill(blocked, float("inf")).min(dim=1).values
+    finite = torch.isfinite(far)
+    neg = torch.clamp(margin - torch.sqrt(far[finite] + 1e-12), min=0.0) ** 2
+    return torch.cat([pos, neg]).mean()
 
 
 def _as_float(views: np.ndarray) -> torch.Tensor:
@@ -139,6 +169,22 @@ class _Batcher:
                     break
             out[r] = c
         return out
+
+    def positives(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Views of ``batch_pairs`` corresponding pairs (a's, then b's) and the (P, P) bool mask of
+        the b_j that may not serve as a_i's negative (b_i itself and b_j near b_i on its shape)."""
+        p, n = self.pairs, self.config.batch_pairs
+        pos = self.rng.integers(len(p), size=n)
+        first = self.offset[p.shape_a[pos]] + p.index_a[pos]
+        second = self.offset[p.shape_b[pos]] + p.index_b[pos]
+        sb, jb = p.shape_b[pos], p.index_b[pos]
+        blocked = np.eye(n, dtype=bool)
+        for i in range(n):
+            same = np.flatnonzero(sb == sb[i])
+            near = np.linalg.norm(self.points[sb[i]][jb[same]] - self.points[sb[i]][jb[i]], axis=1)
+            blocked[i, same[near <= self.radius[sb[i]]]] = True
+        views = _as_float(self.views[np.concatenate([first, second])])
+        return views, torch.from_numpy(blocked)
 
     def batch(self) -> tuple[torch.Tensor, torch.Tensor]:
         p, n = self.pairs, self.config.batch_pairs
@@ -221,12 +267,21 @@ def train_descriptors(run_dir, train_shapes, pairs, val_shapes, *, family: str, 
         bar.update(step)
     model.train()
     while step < config.steps and stale < config.patience:
-        views, same = batcher.batch()
+        if config.negatives == "hardest":
+            views, blocked = batcher.positives()
+        else:
+            views, same = batcher.batch()
         if config.augment and config.net.rotations == 1:
             views = random_rotations(views, gen)
         x = model(views)
         half = len(x) // 2
-        loss = contrastive_loss(x[:half], x[half:], same, config.margin)
+        if config.negatives == "hardest":
+            loss = hardest_negative_loss(x[:half], x[half:], blocked, config.margin)
+        else:
+            loss = contrastive_loss(x[:half], x[half:], same, config.margin)
+        if config.schedule == "cosine":
+            for group in opt.param_groups:
+                group["lr"] = float(0.5 * config.lr * (1.0 + np.cos(np.pi * step / config.steps)))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
