@@ -3,7 +3,8 @@
 Part 1, sketch -> shape: the bundled example sketches go through the shipped sketch networks of
 each rule set; each sketch is shown beside its top-3 suggestions. Part 2, the foundations: the
 bundled example mesh rendered to shaded, depth, normal and line-drawing images, and the 36 local
-views of one surface point.
+views of one surface point. Part 3, learned point descriptors: the shipped descriptor network
+matches the surface points of two generated chairs, each under its own random rotation.
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ def run(args):
     shape = load_shape(path)
     sections += render_part(shape, out / "render", args.size)
     note.append(f"Rendered mesh: {path.name}, {len(shape.mesh.faces)} faces.")
+    sections += descriptor_part(out / "descriptors")
     page = write_gallery_page(out / "index.html", "shapefam demo", sections, note=" ".join(note))
     print(f"wrote {page}")
     return 0
@@ -102,3 +104,34 @@ def local_views_sheet(shape, out: Path) -> Path:
     point = mesh.triangles_center[face][None]
     views = local_views(mesh, point, resolution=96, seed=0)[0]
     return save_png(out / "local_views.png", contact_sheet(list(views), columns=12, background=160))
+
+
+def descriptor_part(out: Path, family: str = "chairs", seeds=(2000, 2001), points: int = 256) -> list:
+    """Dense matches of two held-out generated shapes by the shipped descriptor network."""
+    import numpy as np
+
+    from shapefam.datasets.families import make_shape
+    from shapefam.descriptors.describe import load_describer, shipped_describers
+    from shapefam.descriptors.plots import correspondence_png
+    from shapefam.descriptors.views import points_at, sample_faces
+    from shapefam.eval.correspondence import nearest_in_descriptor_space
+
+    if family not in shipped_describers():
+        return []
+    describer = load_describer(family)
+    descs, unposed_pts, unposed = [], [], []
+    for seed in seeds:
+        posed = make_shape(family, seed, rotate="so3")
+        faces, bary = sample_faces(posed.mesh, points, np.random.default_rng(seed))
+        descs.append(describer.describe(posed.mesh, points_at(posed.mesh, faces, bary), faces))
+        flat = make_shape(family, seed)  # the same shape unposed: easier to read in a picture
+        unposed.append(flat)
+        unposed_pts.append(points_at(flat.mesh, faces, bary))
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{family}_matches.png"
+    correspondence_png(unposed[0], unposed_pts[0], unposed[1], unposed_pts[1],
+                       nearest_in_descriptor_space(descs[1], descs[0]), png)
+    caption = (f"Each point of the right {family[:-1]} takes the colour of its nearest point on the left one "
+               f"in the {describer.dim}-D learned descriptor space; both were described under random "
+               "3D rotations and are drawn upright")
+    return [("Learned point descriptors (thesis 3.1)", [(str(png), caption)])]

@@ -39,7 +39,9 @@ def register(subparsers) -> None:
 
     c = sub.add_parser("compute", help="descriptors of surface samples of a mesh")
     c.add_argument("mesh")
-    c.add_argument("--model", required=True, help="a descriptor network (a run's model.pt)")
+    c.add_argument("--model", default="chairs",
+                   help="a descriptor network (a run's model.pt) or the family of a shipped one "
+                        "(default: chairs)")
     c.add_argument("--points", type=int, default=1024, help="area-uniform surface samples")
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--out", required=True, help=".npz with points, faces and descriptors")
@@ -48,7 +50,7 @@ def register(subparsers) -> None:
     m = sub.add_parser("match", help="picture of the dense matches of A's samples on B")
     m.add_argument("a")
     m.add_argument("b")
-    m.add_argument("--model", required=True)
+    m.add_argument("--model", default="chairs", help="as for compute")
     m.add_argument("--points", type=int, default=512)
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--out", required=True, help="PNG path")

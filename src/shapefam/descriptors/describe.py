@@ -19,7 +19,9 @@ from shapefam.errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PointDescriber", "load_describer"]
+__all__ = ["PointDescriber", "load_describer", "shipped_describers", "SHIPPED_DIR"]
+
+SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "models" / "descriptors"
 
 
 class PointDescriber:
@@ -61,8 +63,19 @@ class PointDescriber:
         return self.describe_views(self.render(mesh, points, face_ids, seed=seed), batch=batch)
 
 
+def shipped_describers() -> dict[str, Path]:
+    """Family name -> the descriptor network shipped for it (``data/models/descriptors/<family>/model.pt``)."""
+    if not SHIPPED_DIR.is_dir():
+        return {}
+    return {p.parent.name: p for p in sorted(SHIPPED_DIR.glob("*/model.pt"))}
+
+
 def load_describer(path) -> PointDescriber:
-    """Read a descriptor network file (``model.pt`` of a training run)."""
+    """Read a descriptor network file (``model.pt`` of a training run), or a family name whose
+    network ships with the library (:func:`shipped_describers`)."""
+    shipped = shipped_describers()
+    if isinstance(path, str) and path in shipped:
+        path = shipped[path]
     from shapefam.descriptors.network import DescriptorNetConfig, ViewPoolDescriptor
     from shapefam.nn.checkpoint import load_checkpoint
 
