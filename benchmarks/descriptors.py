@@ -38,7 +38,7 @@ VIEW_KEYS = ("image_size", "num_directions", "k", "distances", "up")
 
 def _learned(path, test_config):
     from shapefam.descriptors.describe import load_describer
-    from shapefam.descriptors.train import _candidate_views
+    from shapefam.descriptors.evaluate import candidate_views
 
     describer = load_describer(path)
     want = {k: describer.views.get(k, "world" if k == "up" else None) for k in VIEW_KEYS}
@@ -47,10 +47,8 @@ def _learned(path, test_config):
         raise SystemExit(f"{path} was trained on views made with {want}; the test view set has {have}")
 
     def run(shape_views, posed):
-        views = _candidate_views(shape_views)
-        return describer.describe_views(views)
+        return describer.describe_views(candidate_views(shape_views))
 
-    # also time rendering + network from scratch (what a user pays on a new mesh)
     return describer, run
 
 

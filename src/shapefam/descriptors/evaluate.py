@@ -30,8 +30,8 @@ from shapefam.errors import InputError
 from shapefam.eval.cmc import cmc_from_ranks, match_ranks
 from shapefam.eval.correspondence import correspondence_accuracy, correspondence_errors
 
-__all__ = ["candidate_points", "feature_index", "score_descriptors", "summary", "REPORT_RANKS",
-           "REPORT_THRESHOLDS"]
+__all__ = ["candidate_points", "candidate_views", "feature_index", "score_descriptors", "summary",
+           "REPORT_RANKS", "REPORT_THRESHOLDS"]
 
 REPORT_RANKS = (1, 5, 10, 25)
 REPORT_THRESHOLDS = (0.05, 0.1, 0.25)
@@ -40,6 +40,11 @@ REPORT_THRESHOLDS = (0.05, 0.1, 0.25)
 def candidate_points(shape) -> np.ndarray:
     """(n + k', 3): a view-set shape's samples, then its present feature points."""
     return np.concatenate([shape.points, shape.feature_points[shape.feature_valid]], axis=0)
+
+
+def candidate_views(shape) -> np.ndarray:
+    """(n + k', V, S, S) uint8: the views of :func:`candidate_points`, in the same order."""
+    return np.concatenate([shape.views, shape.feature_views[shape.feature_valid]], axis=0)
 
 
 def feature_index(shape) -> np.ndarray:

@@ -133,14 +133,10 @@ def describe_views(model: ViewPoolDescriptor, views: np.ndarray, *, batch: int =
     return np.concatenate(out, axis=0).astype(np.float32) if out else np.zeros((0, d), np.float32)
 
 
-def _candidate_views(shape) -> np.ndarray:
-    return np.concatenate([shape.views, shape.feature_views[shape.feature_valid]], axis=0)
-
-
 def _validate(model, shapes, feature_symmetry) -> dict:
-    from shapefam.descriptors.evaluate import score_descriptors, summary
+    from shapefam.descriptors.evaluate import candidate_views, score_descriptors, summary
 
-    descs = [describe_views(model, _candidate_views(s)) for s in shapes]
+    descs = [describe_views(model, candidate_views(s)) for s in shapes]
     return summary(score_descriptors(shapes, descs, feature_symmetry=feature_symmetry))
 
 
