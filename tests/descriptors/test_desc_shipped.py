@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 
-def _normalized_ranks(describer, seed_a, seed_b, count=128):
+def _normalized_ranks(describer, family, seed_a, seed_b, count=128):
     """For each feature point of A present on B: the rank, among B's samples by descriptor
     distance, of the sample nearest the true point or its mirror, over the number of samples."""
     from trimesh.proximity import closest_point
@@ -13,8 +13,8 @@ def _normalized_ranks(describer, seed_a, seed_b, count=128):
     from shapefam.datasets.families import FAMILIES, make_shape
     from shapefam.descriptors.views import points_at, sample_faces
 
-    a, b = make_shape("chairs", seed_a, rotate="so3"), make_shape("chairs", seed_b, rotate="so3")
-    mirror = np.asarray(FAMILIES["chairs"].feature_symmetry)
+    a, b = make_shape(family, seed_a, rotate="so3"), make_shape(family, seed_b, rotate="so3")
+    mirror = np.asarray(FAMILIES[family].feature_symmetry)
     both = np.flatnonzero(np.isfinite(a.feature_points).all(1) & np.isfinite(b.feature_points).all(1))
     faces, bary = sample_faces(b.mesh, count, np.random.default_rng(seed_b))
     cand = points_at(b.mesh, faces, bary)
@@ -29,14 +29,15 @@ def _normalized_ranks(describer, seed_a, seed_b, count=128):
     return out
 
 
-def test_shipped_chairs_network_ranks_true_matches_well_above_chance():
+@pytest.mark.parametrize("family", ["chairs", "airplanes"])
+def test_shipped_network_ranks_true_matches_well_above_chance(family):
     from shapefam.descriptors import load_describer
     from shapefam.descriptors.describe import shipped_describers
 
-    assert "chairs" in shipped_describers()
-    describer = load_describer("chairs")
-    assert describer.dim == 128 and describer.family == "chairs" and describer.views["up"] == "centroid"
-    ranks = [r for s in (3000, 3002, 3004, 3006) for r in _normalized_ranks(describer, s, s + 1)]
+    assert family in shipped_describers()
+    describer = load_describer(family)
+    assert describer.dim == 128 and describer.family == family and describer.views["up"] == "centroid"
+    ranks = [r for s in (3000, 3002, 3004, 3006) for r in _normalized_ranks(describer, family, s, s + 1)]
     assert len(ranks) >= 8
     # chance puts the hit at the middle of the list (0.5)
     assert np.mean(ranks) < 0.3
