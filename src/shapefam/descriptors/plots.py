@@ -55,7 +55,9 @@ def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, a
     _panel(axes[1], shape_b, points_b, colours[np.asarray(match_b)], f"{shape_b.name} (colour of its match)",
            azimuth, elevation)
     if title:
-        fig.suptitle(title, fontsize=9)
+        import textwrap
+
+        fig.suptitle(textwrap.fill(title, 100), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
