@@ -213,7 +213,7 @@ def main(argv=None) -> int:
         da, db = describer.describe_views(a.views), describer.describe_views(b.views)
         # drawn unposed, so the colour field reads as parts of an upright shape
         ua, ub = make_shape(family, a.seed, name=a.name), make_shape(family, b.seed, name=b.name)
-        from shapefam.descriptors.views import points_at
+        from shapefam.geometry.sampling import points_at
 
         correspondence_png(ua, points_at(ua.mesh, a.faces, a.bary), ub, points_at(ub.mesh, b.faces, b.bary),
                            nearest_in_descriptor_space(db, da), RESULTS / f"{stem}_match.png",

@@ -103,7 +103,8 @@ def test_truth_pairs_join_samples_near_the_exact_match(view_sets):
     from shapefam.datasets.families import make_shape
     from shapefam.datasets.families.correspondence import true_correspondence
     from shapefam.descriptors.pairs import correspondence_pairs
-    from shapefam.descriptors.views import load_view_set, points_at
+    from shapefam.descriptors.views import load_view_set
+    from shapefam.geometry.sampling import points_at
 
     root, _ = view_sets
     _, shapes = load_view_set(root / "train")

@@ -11,7 +11,7 @@ def _normalized_ranks(describer, family, seed_a, seed_b, count=128):
     from trimesh.proximity import closest_point
 
     from shapefam.datasets.families import FAMILIES, make_shape
-    from shapefam.descriptors.views import points_at, sample_faces
+    from shapefam.geometry.sampling import points_at, sample_faces
 
     a, b = make_shape(family, seed_a, rotate="so3"), make_shape(family, seed_b, rotate="so3")
     mirror = np.asarray(FAMILIES[family].feature_symmetry)

@@ -113,7 +113,7 @@ def descriptor_part(out: Path, family: str = "chairs", seeds=(2000, 2001), point
     from shapefam.datasets.families import make_shape
     from shapefam.descriptors.describe import load_describer, shipped_describers
     from shapefam.descriptors.plots import correspondence_png
-    from shapefam.descriptors.views import points_at, sample_faces
+    from shapefam.geometry.sampling import points_at, sample_faces
     from shapefam.eval.correspondence import nearest_in_descriptor_space
 
     if family not in shipped_describers():

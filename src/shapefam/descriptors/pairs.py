@@ -74,7 +74,7 @@ def correspondence_pairs(family: str, shapes: Sequence, *, shape_pairs: int, met
     registration : dict, optional
         Settings passed to :func:`shapefam.descriptors.registration.registration_predictor`.
     """
-    from shapefam.descriptors.views import points_at
+    from shapefam.geometry.sampling import points_at
 
     if method not in METHODS:
         raise InputError(f"must be one of {METHODS}, got {method!r}", field="method")

@@ -26,11 +26,12 @@ from typing import Callable, Iterable
 import numpy as np
 
 from shapefam.errors import InputError
+from shapefam.geometry.sampling import points_at, sample_faces
 from shapefam.io.atomic import atomic_open
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ViewSetConfig", "ShapeViews", "sample_faces", "shape_views", "build_view_set",
+__all__ = ["ViewSetConfig", "ShapeViews", "shape_views", "build_view_set",
            "load_view_set", "view_set_config"]
 
 CONFIG_NAME = "config.json"
@@ -144,26 +145,6 @@ class ShapeViews:
                            z["feature_views"], float(z["diagonal"]))
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"not a readable view file ({exc})", field=str(path)) from exc
-
-
-def sample_faces(mesh, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Area-uniform surface samples as (faces (count,) int64, barycentric (count, 3) float64)."""
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    tri = v[np.asarray(mesh.faces)]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    if not area.sum() > 0:
-        raise InputError("the mesh has no area to sample", field="mesh")
-    faces = rng.choice(len(tri), size=count, p=area / area.sum()).astype(np.int64)
-    r1, r2 = rng.random(count), rng.random(count)
-    s = np.sqrt(r1)  # uniform in the triangle (Osada et al. 2002)
-    bary = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
-    return faces, bary
-
-
-def points_at(mesh, faces: np.ndarray, bary: np.ndarray) -> np.ndarray:
-    """(n, 3) positions of face samples on ``mesh``."""
-    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)[faces]]
-    return np.einsum("ij,ijk->ik", bary, tri)
 
 
 def _views_uint8(mesh, points, faces, config: ViewSetConfig, seed: int, renderer=None) -> np.ndarray:

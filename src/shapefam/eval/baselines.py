@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from shapefam.geometry.sampling import points_at, sample_faces
 from shapefam.shape import Shape
 
 
@@ -15,14 +16,7 @@ def sample_surface(shape: Shape, count: int, rng: np.random.Generator) -> np.nda
     """(count, 3) float: points uniform over a mesh's area, or uniformly chosen cloud points."""
     if not shape.is_mesh:
         return shape.points[rng.integers(0, len(shape.points), size=count)]
-    v = np.asarray(shape.mesh.vertices, dtype=np.float64)
-    tri = v[np.asarray(shape.mesh.faces)]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    face = rng.choice(len(tri), size=count, p=area / area.sum())
-    r1, r2 = rng.random(count), rng.random(count)
-    s = np.sqrt(r1)  # uniform barycentric sampling (Osada et al. 2002)
-    t = tri[face]
-    return ((1 - s)[:, None] * t[:, 0] + (s * (1 - r2))[:, None] * t[:, 1] + (s * r2)[:, None] * t[:, 2])
+    return points_at(shape.mesh, *sample_faces(shape.mesh, count, rng))
 
 
 def random_surface_predictor(seed: int | np.random.Generator = 0):
