@@ -28,7 +28,8 @@ from scipy.spatial import cKDTree
 
 from shapefam.errors import InputError
 from shapefam.eval.cmc import cmc_from_ranks, match_ranks
-from shapefam.eval.correspondence import correspondence_accuracy, correspondence_errors
+from shapefam.eval.correspondence import (correspondence_accuracy, correspondence_errors,
+                                          nearest_in_descriptor_space)
 
 __all__ = ["candidate_points", "candidate_views", "feature_index", "score_descriptors", "summary",
            "REPORT_RANKS", "REPORT_THRESHOLDS"]
@@ -121,8 +122,7 @@ def score_descriptors(shapes: Sequence, descriptors: Sequence[np.ndarray], *, fe
             if perm is not None:
                 sym_ranks.append(match_ranks(q, c, target, symmetric_index=mirror_target, points_b=pts,
                                              radius=radius))
-            d2 = (q ** 2).sum(1)[:, None] + (c ** 2).sum(1)[None, :] - 2.0 * q @ c.T
-            pred = cands[b][np.argmin(d2, axis=1)]
+            pred = cands[b][nearest_in_descriptor_space(q, c)]
             ok = np.ones(j.size, bool)
             errs.append(correspondence_errors(pred, truth, ok, sb.diagonal))
             if perm is not None:
