@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+from pathlib import Path
 
 import numpy as np
 
@@ -69,14 +70,13 @@ def _views(args) -> int:
 
 
 def _samples(mesh_path, count: int, seed: int):
-    from shapefam.descriptors.views import points_at, sample_faces
+    from shapefam.geometry.sampling import points_at, sample_faces
     from shapefam.io import read_mesh
     from shapefam.shape import Shape
 
     mesh = read_mesh(mesh_path)
     faces, bary = sample_faces(mesh, count, np.random.default_rng(seed))
-    name = str(mesh_path).rsplit("/", 1)[-1]
-    return Shape(mesh=mesh, name=name), faces, points_at(mesh, faces, bary)
+    return Shape(mesh=mesh, name=Path(mesh_path).name), faces, points_at(mesh, faces, bary)
 
 
 def _compute(args) -> int:
