@@ -33,7 +33,7 @@ def _panel(ax, shape, points, colours, title, azimuth, elevation):
 
 
 def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, azimuth=35.0,
-                       elevation=20.0, title: str | None = None, dpi=120) -> None:
+                       elevation=20.0, title: str | None = None, dpi=120, unmatched=None) -> None:
     """Write a two-panel PNG: A's points coloured by position, B's by their matched A point.
 
     Parameters
@@ -43,6 +43,8 @@ def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, a
     points_a : (n, 3) float and points_b : (m, 3) float
     match_b : (m,) int
         Index into ``points_a`` of each point of B's match.
+    unmatched : (m,) bool, optional
+        B's points without a match, drawn black.
     """
     import matplotlib
 
@@ -52,8 +54,10 @@ def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, a
     colours = position_colours(points_a)
     fig, axes = plt.subplots(1, 2, figsize=(7, 3.6))
     _panel(axes[0], shape_a, points_a, colours, f"{shape_a.name} (colour = position)", azimuth, elevation)
-    _panel(axes[1], shape_b, points_b, colours[np.asarray(match_b)], f"{shape_b.name} (colour of its match)",
-           azimuth, elevation)
+    colours_b = colours[np.asarray(match_b)]
+    if unmatched is not None:
+        colours_b[np.asarray(unmatched, dtype=bool)] = 0.0
+    _panel(axes[1], shape_b, points_b, colours_b, f"{shape_b.name} (colour of its match)", azimuth, elevation)
     if title:
         import textwrap
 
