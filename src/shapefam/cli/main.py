@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "dataset": "shapefam.cli.dataset",
     "serve": "shapefam.cli.serve",
     "descriptors": "shapefam.cli.descriptors",
+    "correspond": "shapefam.cli.correspond",
 }
 
 EXIT_INPUT_ERROR = 2
