@@ -107,3 +107,13 @@ def test_collection_model_uses_only_exemplar_labels_and_matches_points(chairs):
     assert np.all(np.isin(out.view([("", out.dtype)] * 3), samples[b].points.view([("", out.dtype)] * 3)))
     with pytest.raises(InputError, match="top_assignment"):
         CollectionModel(FAST, groups=groups, top_assignment="soft").fit(samples, coll.label_names)
+
+
+def test_part_counts_make_the_exemplar_a_member_with_the_most_parts(chairs):
+    coll, _ = chairs
+    shapes = list(coll)[:6]
+    samples = _samples(shapes, points=400)
+    counts = [len(np.unique(s.labels)) for s in samples]
+    fast = replace(FAST, template_points=150, outer_iterations=1)
+    model = CollectionModel(fast, groups=[0] * 6, part_counts=counts).fit(samples, coll.label_names)
+    assert counts[int(model.clustering_.exemplars[0])] == max(counts)

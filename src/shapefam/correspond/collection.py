@@ -108,6 +108,9 @@ class CollectionModel:
 
     def fit(self, samples: Sequence[mf.ShapeSamples], label_names: Sequence[str],
             progress: Callable | None = None) -> "CollectionModel":
+        """Group the shapes, learn each group's templates from its exemplar and the high-level
+        templates; ``samples[i].labels`` is read only where shape i becomes an exemplar (then it
+        must be there). ``progress`` wraps the loop over groups."""
         if self.top_assignment not in ("hard", "fuzzy"):
             raise InputError(f"must be 'hard' or 'fuzzy', got {self.top_assignment!r}", field="top_assignment")
         samples = list(samples)
@@ -126,7 +129,11 @@ class CollectionModel:
             ex = []
             for c in range(g.max() + 1):
                 mem = np.flatnonzero(g == c)
-                ex.append(int(mem[np.argmin(self.dissimilarity_[np.ix_(mem, mem)].sum(axis=1))]))
+                pick = mem
+                if self.part_counts is not None:   # the members with the most parts, then the medoid
+                    counts = np.asarray(self.part_counts)[mem]
+                    pick = mem[counts == counts.max()]
+                ex.append(int(pick[np.argmin(self.dissimilarity_[np.ix_(pick, mem)].sum(axis=1))]))
             self.clustering_ = Clustering(labels=g, exemplars=np.asarray(ex, dtype=np.int64))
         elif n == 1:
             self.clustering_ = Clustering(labels=np.zeros(1, dtype=np.int64), exemplars=np.zeros(1, dtype=np.int64))

@@ -9,6 +9,24 @@ thesis's test-time use: "given a new shape, estimate correspondences and segment
 the learned templates").
 
 Line numbers below are those of Algorithm 1.
+
+Where this departs from the thesis (figures: docs/correspond.md, benchmarks/correspond.py):
+
+* ``affine_frame``: each shape is carried into the template frame by the inverse of its affine
+  alignment, and inferred there. In the shape's own frame the smoothness factor compares D
+  differences with template differences and so charges a shape for the anisotropic scale that
+  the affine start already explains (a bench twice as wide as the exemplar).
+* ``smoothness_floor``: in that frame D starts exactly on Y, so the maximum-likelihood Sigma_2
+  starts at zero and the deformation would stay rigid for good; Sigma_2 is kept at or above
+  (``smoothness_floor`` x scale)^2.
+* ``per_shape_sigma1``: Sigma_1 is pooled over the group in the first outer iteration (as C.2)
+  and then taken per shape from its own pairs, so one badly fitting shape does not blur the
+  correspondences of the rest. Re-estimating it after every inner round as well
+  (``inner_sigma1``) sharpens Q(U) faster and measured worse (12 chairs: 60.4 % of feature
+  points within 0.05 against 69.2 %), so it is off.
+* Convergence: the outer loop stops when the templates move less than ``tolerance`` x scale *and*
+  Sigma_1 changes by less than ``SIGMA_SETTLED``; the template move alone stops it after one
+  iteration, while Sigma_1 is still shrinking from its uniform start.
 """
 from __future__ import annotations
 
@@ -39,10 +57,10 @@ class DeformationConfig:
     inner_iterations: int = 10         # U, S, D rounds per shape and outer iteration
     deformation_iterations: int = 10   # D sweeps per round (thesis: 10)
     tolerance: float = 1e-4            # stop when the mean template move is below this x scale
-    smoothness_floor: float = 0.01     # Sigma_2 at least (this x scale)^2 (see below)
+    smoothness_floor: float = 0.01     # Sigma_2 at least (this x scale)^2 (module docstring)
     inner_sigma1: bool = False         # also re-estimate a shape's Sigma_1 after every inner round
-    per_shape_sigma1: bool = True      # Sigma_1 of each shape from its own fit (see below)
-    affine_frame: bool = True          # infer in each shape's affinely normalised frame (see below)
+    per_shape_sigma1: bool = True      # Sigma_1 of each shape from its own fit (module docstring)
+    affine_frame: bool = True          # infer in each shape's affinely normalised frame (module docstring)
     factors: mf.Factors = field(default_factory=mf.Factors)
 
     def __post_init__(self):
