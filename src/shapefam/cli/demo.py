@@ -4,7 +4,9 @@ Part 1, sketch -> shape: the bundled example sketches go through the shipped ske
 each rule set; each sketch is shown beside its top-3 suggestions. Part 2, the foundations: the
 bundled example mesh rendered to shaded, depth, normal and line-drawing images, and the 36 local
 views of one surface point. Part 3, learned point descriptors: the shipped descriptor network
-matches the surface points of two generated chairs, each under its own random rotation.
+matches the surface points of two generated chairs, each under its own random rotation. Part 4,
+the CRF deformation model: part templates learned from one labelled exemplar per group segment
+and match a small generated collection of chairs.
 """
 from __future__ import annotations
 
@@ -47,6 +49,7 @@ def run(args):
     sections += render_part(shape, out / "render", args.size)
     note.append(f"Rendered mesh: {path.name}, {len(shape.mesh.faces)} faces.")
     sections += descriptor_part(out / "descriptors")
+    sections += correspond_part(out / "correspond")
     page = write_gallery_page(out / "index.html", "shapefam demo", sections, note=" ".join(note))
     print(f"wrote {page}")
     return 0
@@ -135,3 +138,32 @@ def descriptor_part(out: Path, family: str = "chairs", seeds=(2000, 2001), point
                f"in the {describer.dim}-D learned descriptor space; both were described under random "
                "3D rotations and are drawn upright")
     return [("Learned point descriptors (thesis 3.1)", [(str(png), caption)])]
+
+
+def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: int = 800) -> list:
+    """Segmentations and fuzzy correspondences of a small generated collection (thesis 3.2)."""
+    from dataclasses import replace
+
+    from shapefam.correspond import CollectionModel, DeformationConfig, face_labels, sample_shape
+    from shapefam.correspond.plots import matches_png, segmentation_png
+    from shapefam.datasets.families import make_collection
+
+    coll = make_collection(family, shapes, 0)
+    samples = [sample_shape(s, points=points, seed=i) for i, s in enumerate(coll)]
+    model = CollectionModel(DeformationConfig(template_points=600, outer_iterations=4)).fit(samples, coll.label_names)
+    exemplars = set(model.clustering_.exemplars.tolist())
+    labelled = [replace(s, labels=face_labels(s.mesh, samples[i].points, model.point_labels(i),
+                                              num_labels=len(coll.label_names))) for i, s in enumerate(coll)]
+    out.mkdir(parents=True, exist_ok=True)
+    seg = segmentation_png(labelled, model.clustering_.labels, exemplars, out / "segmentation.png")
+    groups = model.clustering_.labels
+    a = int(model.clustering_.exemplars[0])
+    b = next((j for j in range(len(coll)) if j != a and groups[j] == groups[a]), (a + 1) % len(coll))
+    c = next((j for j in range(len(coll)) if groups[j] != groups[a]), b)
+    same = matches_png(model, coll, samples, a, b, out / "matches_same_group.png")
+    cross = matches_png(model, coll, samples, a, c, out / "matches_across_groups.png")
+    return [("CRF deformation model (thesis 3.2)", [
+        (str(seg), f"{shapes} generated {family}, grouped by affinity propagation; only each group's exemplar "
+                   "came with part labels, every other shape was labelled by the learned part templates"),
+        (str(same), "fuzzy point correspondences within a group"),
+        (str(cross), "and across groups, through the high-level part templates")])]
