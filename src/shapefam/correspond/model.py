@@ -36,6 +36,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from scipy.spatial import cKDTree
+
 from shapefam.correspond import meanfield as mf
 from shapefam.correspond.align import affine_icp, apply_affine
 from shapefam.errors import InputError
@@ -60,6 +62,7 @@ class DeformationConfig:
     smoothness_floor: float = 0.01     # Sigma_2 at least (this x scale)^2 (module docstring)
     inner_sigma1: bool = False         # also re-estimate a shape's Sigma_1 after every inner round
     per_shape_sigma1: bool = True      # Sigma_1 of each shape from its own fit (module docstring)
+    missing_part_distance: float = 0.05  # switch a part off when it starts this far (x scale) from the shape
     affine_frame: bool = True          # infer in each shape's affinely normalised frame (module docstring)
     factors: mf.Factors = field(default_factory=mf.Factors)
 
@@ -134,6 +137,13 @@ def initial_state(templates: mf.Templates, samples: mf.ShapeSamples, config: Def
     act[np.unique(templates.labels)] = True
     if active is not None:
         act &= active
+    if config.missing_part_distance > 0:
+        gap, _ = cKDTree(samples.points).query(deform)
+        for lab in np.flatnonzero(act):
+            if np.median(gap[templates.labels == lab]) > config.missing_part_distance * samples.scale:
+                act[lab] = False
+        if not act.any():
+            act[np.unique(templates.labels)] = True   # nothing fits: keep every part rather than none
     ok = act[templates.labels]
     pp, kk = mf.candidate_pairs(deform, samples.points, ok, per_template=config.per_template,
                                 per_point=config.per_point)
