@@ -117,3 +117,23 @@ def test_part_counts_make_the_exemplar_a_member_with_the_most_parts(chairs):
     fast = replace(FAST, template_points=150, outer_iterations=1)
     model = CollectionModel(fast, groups=[0] * 6, part_counts=counts).fit(samples, coll.label_names)
     assert counts[int(model.clustering_.exemplars[0])] == max(counts)
+
+
+def test_a_part_that_starts_far_from_the_shape_is_switched_off_at_the_start():
+    from shapefam.correspond.model import initial_state
+
+    rng = np.random.default_rng(0)
+    near = rng.random((60, 3))
+    far = rng.random((60, 3)) + np.array([0.0, 5.0, 0.0])
+    pts = np.concatenate([near, far])
+    lab = np.repeat([0, 1], 60)
+    t = mf.Templates(points=pts, labels=lab, features=None, neighbours=mf.knn_within(pts, lab, 5),
+                     label_names=("a", "b"))
+    x = near + 0.01 * rng.normal(size=near.shape)
+    s = mf.ShapeSamples(points=x, features=None, neighbours=mf.knn_within(x, None, 5),
+                        scale=float(np.linalg.norm(np.ptp(x, axis=0))))
+    st = initial_state(t, s, DeformationConfig())
+    assert st.active.tolist() == [True, False]
+    assert np.all(lab[st.pair_k] == 0)
+    st = initial_state(t, s, DeformationConfig(missing_part_distance=0.0))
+    assert st.active.tolist() == [True, True]
