@@ -284,7 +284,9 @@ def update_deformations(state: ShapeState, templates: Templates, samples: ShapeS
             new = np.where(still[:, None], d, new)
         d = new
     state.deform = d
-    state.deform_var = 1.0 / prec
+    # without phi_2 a point with almost no support is almost unconstrained: a huge (not infinite,
+    # so Q(U)'s logits stay finite) variance, which Q(U) then avoids
+    state.deform_var = 1.0 / np.maximum(prec, 1e-200)
 
 
 def deactivate_missing_parts(state: ShapeState) -> np.ndarray:
