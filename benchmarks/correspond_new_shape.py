@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 
 from shapefam.correspond import meanfield as mf
 from shapefam.correspond.align import affine_icp, apply_affine
-from shapefam.correspond.model import DeformationModel, prepare
+from shapefam.correspond.model import DeformationModel
 from shapefam.correspond.samples import sample_shape
 from shapefam.correspond.transfer import face_labels
 from shapefam.eval.labeling import shape_labeling_accuracy
@@ -63,8 +63,7 @@ def run(family, fine, train, test, points):
         t0 = time.perf_counter()
         st = model.fit_shape(s)
         seconds.append(time.perf_counter() - t0)
-        (a, b), _ = prepare(model.templates_, s, model._config())
-        d = apply_affine(st.deform, a, b)
+        d = st.deform_in_shape()
         ok = mf.template_active(st, model.templates_)
         _, nk = cKDTree(d[ok]).query(s.points)
         near = model.templates_.labels[np.flatnonzero(ok)[nk]]

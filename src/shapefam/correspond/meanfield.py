@@ -84,7 +84,8 @@ class ShapeState:
     ``deform`` (k, 3) E_Q[D_t,k]; ``deform_var`` (k, 3) its diagonal covariance; ``pair_p`` /
     ``pair_k`` (m,) the candidate (sample, template point) pairs sorted by sample; ``corr`` (m,)
     Q(U_t,p = k) on them (sums to one per sample); ``seg`` (p, l) Q(S_t,p = l); ``active`` (l,)
-    bool, the labels not deactivated for this shape."""
+    bool, the labels not deactivated for this shape; ``frame`` the affine ``(a, b)`` carrying the
+    frame the inference ran in to the shape's own coordinates (None: they are the same)."""
 
     deform: np.ndarray
     deform_var: np.ndarray
@@ -93,6 +94,14 @@ class ShapeState:
     corr: np.ndarray
     seg: np.ndarray
     active: np.ndarray
+    frame: tuple[np.ndarray, np.ndarray] | None = None
+
+    def deform_in_shape(self) -> np.ndarray:
+        """(k, 3) E_Q[D] in the shape's own coordinates."""
+        if self.frame is None:
+            return self.deform
+        a, b = self.frame
+        return self.deform @ a.T + b
 
     def point_labels(self) -> np.ndarray:
         """(p,) int: the most probable label of each sample."""

@@ -126,12 +126,15 @@ def affine_normalised(samples: mf.ShapeSamples, a: np.ndarray, b: np.ndarray) ->
 
 
 def initial_state(templates: mf.Templates, samples: mf.ShapeSamples, config: DeformationConfig,
-                  active: np.ndarray | None = None) -> mf.ShapeState:
+                  active: np.ndarray | None = None, affine=None) -> mf.ShapeState:
     """Lines 2-9: deformations from the templates affinely aligned with the shape, uniform Q(U)
     on the candidate pairs and uniform Q(S) over the active labels. ``samples`` must already be
-    in the frame the inference runs in (see :func:`prepare`)."""
-    deform = templates.points.copy() if config.affine_frame else apply_affine(
-        templates.points, *affine_icp(templates.points, samples.points))
+    in the frame the inference runs in and ``affine`` be :func:`prepare`'s alignment (computed
+    here when needed and not given). In the affine frame the templates start where they are and
+    the state keeps ``affine`` as its ``frame``, the map back to the shape's coordinates."""
+    if affine is None:
+        affine = affine_icp(templates.points, samples.points) if not config.affine_frame else None
+    deform = templates.points.copy() if config.affine_frame else apply_affine(templates.points, *affine)
     num_l = templates.num_labels
     act = np.zeros(num_l, dtype=bool)
     act[np.unique(templates.labels)] = True
@@ -151,7 +154,7 @@ def initial_state(templates: mf.Templates, samples: mf.ShapeSamples, config: Def
     seg = np.where(act, 1.0, 0.0)[None, :].repeat(len(samples.points), axis=0)
     seg /= seg.sum(axis=1, keepdims=True)
     return mf.ShapeState(deform=deform, deform_var=np.zeros_like(deform), pair_p=pp, pair_k=kk,
-                         corr=corr, seg=seg, active=act)
+                         corr=corr, seg=seg, active=act, frame=affine if config.affine_frame else None)
 
 
 def infer_shape(state: mf.ShapeState, templates: mf.Templates, samples: mf.ShapeSamples,
@@ -250,9 +253,8 @@ class DeformationModel:
         templates = templates_from_exemplar(samples[exemplar], label_names, cfg.template_points,
                                             cfg.template_neighbours, self.seed)
         prepared = [prepare(templates, s, cfg) for s in samples]
-        self.affines_ = [p[0] for p in prepared]
         samples = [p[1] for p in prepared]
-        states = [initial_state(templates, s, cfg) for s in samples]
+        states = [initial_state(templates, s, cfg, affine=affine) for (affine, _), s in zip(prepared, samples)]
         scale = float(np.median([s.scale for s in samples]))
         self.history_ = []
         last_sigma = None
@@ -289,15 +291,14 @@ class DeformationModel:
             raise InputError("the shape must have descriptors exactly when the templates do",
                              field="samples.features")
         cfg = self._config()
-        _, frame = prepare(self.templates_, samples, cfg)
-        st = initial_state(self.templates_, frame, cfg)
+        affine, frame = prepare(self.templates_, samples, cfg)
+        st = initial_state(self.templates_, frame, cfg, affine=affine)
         return infer_shape(st, self.templates_, frame, self.covariances_, cfg)
 
     def deformed_templates(self, i: int) -> np.ndarray:
         """(k, 3) E_Q[D] of input shape ``i`` in that shape's own coordinates."""
         self._check_fitted()
-        d = self.states_[i].deform
-        return apply_affine(d, *self.affines_[i]) if self._config().affine_frame else d
+        return self.states_[i].deform_in_shape()
 
     def _check_fitted(self):
         if not hasattr(self, "templates_"):
