@@ -98,9 +98,8 @@ def affine_init_labels(coll, samples, groups, exemplars) -> dict:
     return labels
 
 
-def affine_init_method(coll, samples, groups, exemplars):
-    """The initialisation alone (see module docstring); ``exemplars`` maps group -> exemplar."""
-    labels = affine_init_labels(coll, samples, groups, exemplars)
+def affine_init_correspondence(coll, samples):
+    """Pairwise affine ICP of A onto B and B's nearest sample (see module docstring)."""
     index = {id(s): i for i, s in enumerate(coll)}
     trees = [cKDTree(s.points) for s in samples]
     cache = {}
@@ -113,8 +112,7 @@ def affine_init_method(coll, samples, groups, exemplars):
         _, nb = trees[j].query(apply_affine(q, a, b))
         return samples[j].points[nb]
 
-    errs = collection_correspondence_errors(coll, predict)
-    return {"labels": labels, "errors": errs.errors}
+    return collection_correspondence_errors(coll, predict).errors
 
 
 def labelling_summary(coll, labels: dict) -> dict:
@@ -165,12 +163,11 @@ def run_family(fam, n, seed, points, ablations, with_registration, descriptors):
         log.info("%s / %s: @0.05 %.3f, labels %.3f, groups %s, %.0f s", fam, name,
                  out[name]["correspondence"]["at_0.05"], out[name]["labelling"]["mean"], r["groups"],
                  out[name]["seconds"])
-    groups = auto["groups"]
-    ex_by_group = {g: e for e in auto["exemplars"] for g in [groups[e]]}
     t0 = time.perf_counter()
-    r = affine_init_method(coll, samples, groups, ex_by_group)
-    out["affine init"] = {"correspondence": correspondence_summary(r["errors"]),
-                          "labelling": labelling_summary(coll, r["labels"]), "seconds": time.perf_counter() - t0}
+    # labels: the automatic groups' start, already computed beside that row
+    out["affine init"] = {"correspondence": correspondence_summary(affine_init_correspondence(coll, samples)),
+                          "labelling": labelling_summary(coll, auto["init_labels"]),
+                          "seconds": time.perf_counter() - t0}
     t0 = time.perf_counter()
     out["bbox nearest"] = {"correspondence": correspondence_summary(
         collection_correspondence_errors(coll, bbox_nearest_predictor()).errors), "seconds": time.perf_counter() - t0}

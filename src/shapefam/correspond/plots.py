@@ -44,14 +44,13 @@ def matches_png(model, shapes, samples, a: int, b: int, path, *, points: int = 6
     pa = rng.choice(len(samples[a].points), min(points, len(samples[a].points)), replace=False)
     pb = rng.choice(len(samples[b].points), min(points, len(samples[b].points)), replace=False)
     # each of B's samples takes the colour of the A sample it matches best
-    match = model.match_samples(b, a, pb)
-    inv = {int(p): j for j, p in enumerate(pa)}
-    tree_pts = samples[a].points[pa]
     from scipy.spatial import cKDTree
 
+    match = model.match_samples(b, a, pb)
+    tree_pts = samples[a].points[pa]
     has = match >= 0
-    _, near = cKDTree(tree_pts).query(samples[a].points[np.maximum(match, 0)])
-    match_b = np.array([inv.get(int(m), int(n)) for m, n in zip(match, near)])
+    # a match outside A's drawn subset takes the colour of the drawn point nearest to it
+    _, match_b = cKDTree(tree_pts).query(samples[a].points[np.maximum(match, 0)])
     same = model.clustering_.labels[a] == model.clustering_.labels[b]
     how = "through their group's templates" if same else "across groups, through the high-level templates"
     title = f"fuzzy correspondences of the CRF deformation model, {how}"
