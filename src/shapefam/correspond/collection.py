@@ -94,6 +94,8 @@ class CollectionModel:
     dissimilarity_ : (n, n) float
     group_models_ : list of DeformationModel, one per group
     top_templates_ : dict label -> Templates, the high-level part templates
+    top_models_ : dict label -> (DeformationModel, list of group indices): the high-level model of
+        each label, fitted on those groups' part templates (its states, in that order)
     group_to_top_ : list of (k_g, K_top) sparse, each group's template points to the high-level ones
     """
 
@@ -170,6 +172,7 @@ class CollectionModel:
         cfg = self.config if self.config is not None else DeformationConfig()
         top_cfg = replace(cfg, factors=replace(cfg.factors, segmentation=False))
         self.top_templates_ = {}
+        self.top_models_ = {}   # label -> (DeformationModel over the groups' parts, holder groups)
         blocks = {}   # label -> list over groups of (idx in group template, (n_idx, k_top) sparse) or None
         offsets = {}
         total = 0
@@ -186,6 +189,7 @@ class CollectionModel:
                                per_point=min(cfg.per_point, count), per_template=min(cfg.per_template, count))
             model = DeformationModel(part_cfg, seed=self.seed).fit([p[0] for p in parts], first, self.label_names)
             self.top_templates_[lab] = model.templates_
+            self.top_models_[lab] = (model, holders)
             k_top = len(model.templates_.points)
             offsets[lab] = total
             total += k_top
