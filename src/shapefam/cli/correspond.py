@@ -5,8 +5,10 @@
 
 COLLECTION_DIR is a folder written by ``shapefam collection make``. Only the part labels of the
 exemplar chosen for each group are read. RUN receives the groups, a face labelling of every shape
-(``labels/<name>.npy``), pictures of the segmentation and of point correspondences, and a report
-scoring them against the collection's own labels and feature points where it has them.
+(``labels/<name>.npy``), pictures of the segmentation and of point correspondences, a report
+scoring them against the collection's own labels and feature points where it has them, and
+``corresponded.npz``: the high-level template points on every shape, which ``shapefam bsm fit``
+learns from.
 Samples (and their descriptors, the slow part) are kept in ``RUN/samples/``, so a second run on
 the same folder and settings reuses them.
 """
@@ -160,6 +162,9 @@ def _fit(args) -> int:
                   default=str)
     with atomic_open(run / "report.json", "w", encoding="utf-8") as fh:
         json.dump(report, fh, indent=1)
+    from shapefam.bsm.data import from_collection
+
+    from_collection(model, samples, [s.name for s in coll]).save(run / "corresponded.npz")
     segmentation_png(labelled, model.clustering_.labels, ex, run / "segmentation.png")
     b = next((j for j in range(1, len(coll)) if model.clustering_.labels[j] != model.clustering_.labels[0]), 1)
     matches_png(model, coll, samples, 0, b, run / "matches.png")

@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "serve": "shapefam.cli.serve",
     "descriptors": "shapefam.cli.descriptors",
     "correspond": "shapefam.cli.correspond",
+    "bsm": "shapefam.cli.bsm",
 }
 
 EXIT_INPUT_ERROR = 2
