@@ -99,6 +99,34 @@ def test_one_deformation_sweep_is_equation_C1():
     np.testing.assert_allclose(st.deform_var[k], 1 / prec, rtol=1e-10)
 
 
+def test_a_deformation_prior_adds_its_precision_weighted_mean():
+    """With the BSM's Gaussian factor (Eq. 3.5's product), one sweep is Eq. C.1 plus the prior term."""
+    t, s, st, cov = _toy()
+    old = st.deform.copy()
+    rng = np.random.default_rng(5)
+    mean = rng.normal(size=old.shape)
+    prec = rng.uniform(0, 50, size=old.shape)
+    prec[3] = 0.0
+    mf.update_deformations(st, t, s, cov, mf.Factors(), iterations=1, prior=(mean, prec))
+    k = 11
+    rows = np.flatnonzero(st.pair_k == k)
+    w = st.corr[rows]
+    nb = t.neighbours[k]
+    p = w.sum() / cov.deformation + len(nb) / cov.smoothness + prec[k]
+    mu = old[nb] + (t.points[k] - t.points[nb])
+    rhs = ((w[:, None] * s.points[st.pair_p[rows]]).sum(axis=0) / cov.deformation + mu.sum(axis=0) / cov.smoothness
+           + prec[k] * mean[k])
+    np.testing.assert_allclose(st.deform[k], rhs / p, rtol=1e-10)
+    # a zero-precision prior changes nothing; an overwhelming one pins D to its mean
+    t2, s2, st2, cov2 = _toy()
+    ref = _toy()[2]
+    mf.update_deformations(st2, t2, s2, cov2, mf.Factors(), iterations=1, prior=(mean, np.zeros_like(prec)))
+    mf.update_deformations(ref, t2, s2, cov2, mf.Factors(), iterations=1)
+    np.testing.assert_allclose(st2.deform, ref.deform)
+    mf.update_deformations(st2, t2, s2, cov2, mf.Factors(), iterations=3, prior=(mean, np.full_like(prec, 1e12)))
+    np.testing.assert_allclose(st2.deform, mean, atol=1e-6)
+
+
 def test_deformations_with_exact_support_stay_put():
     """Template points sitting exactly on samples they own, with neighbours in the same shape, are a fixed point."""
     rng = np.random.default_rng(1)

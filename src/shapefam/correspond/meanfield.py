@@ -264,9 +264,11 @@ def update_segmentations(state: ShapeState, templates: Templates, samples: Shape
 
 
 def update_deformations(state: ShapeState, templates: Templates, samples: ShapeSamples, cov: Covariances,
-                        factors: Factors, iterations: int = 10) -> None:
+                        factors: Factors, iterations: int = 10, prior=None) -> None:
     """``iterations`` sweeps of the Gaussian update of every D_t,k (C.1, Eq. C.1), each from the
-    previous sweep's neighbour means; the variance is the inverse of the summed precisions."""
+    previous sweep's neighbour means; the variance is the inverse of the summed precisions.
+    ``prior`` = (mean (k, 3), precision (k, 3)) adds a Gaussian factor on each D_t,k (the BSM's
+    surface prior in the joint model, thesis Eq. 3.5; zero precision where it has nothing to say)."""
     num_k = len(templates.points)
     w = np.bincount(state.pair_k, weights=state.corr, minlength=num_k)                  # (k,)
     wx = np.stack([np.bincount(state.pair_k, weights=state.corr * samples.points[state.pair_p, j],
@@ -279,13 +281,18 @@ def update_deformations(state: ShapeState, templates: Templates, samples: ShapeS
     y = templates.points
     offset = n * y - y[nb].sum(axis=1) if factors.smoothness else 0.0                  # sum_k' (Y_k - Y_k')
     prec = w[:, None] / cov.deformation + n / cov.smoothness                            # (k, 3)
+    prior_rhs = 0.0
+    if prior is not None:
+        prior_mean, prior_prec = prior
+        prec = prec + prior_prec
+        prior_rhs = prior_prec * prior_mean
     if not factors.smoothness:
         # without phi_2 a point without support would have no precision: keep it where it is
-        still = w == 0
+        still = (w == 0) if prior is None else (w == 0) & (prior[1].max(axis=1) == 0)
         prec = np.where(still[:, None], 1.0, prec)
     d = state.deform
     for _ in range(iterations if factors.smoothness else 1):
-        rhs = wx / cov.deformation
+        rhs = wx / cov.deformation + prior_rhs
         if factors.smoothness:
             rhs = rhs + (d[nb].sum(axis=1) + offset) / cov.smoothness
         new = rhs / prec

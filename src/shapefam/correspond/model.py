@@ -158,11 +158,12 @@ def initial_state(templates: mf.Templates, samples: mf.ShapeSamples, config: Def
 
 
 def infer_shape(state: mf.ShapeState, templates: mf.Templates, samples: mf.ShapeSamples,
-                cov: mf.Covariances, config: DeformationConfig) -> mf.ShapeState:
+                cov: mf.Covariances, config: DeformationConfig, prior=None) -> mf.ShapeState:
     """Lines 12-24 for one shape: rounds of (U, S) for every sample, then the D sweeps, until the
     deformation moves less than the tolerance (and, with ``inner_sigma1``, the shape's own
     Sigma_1, re-estimated after every round, changes by under ``SIGMA_SETTLED``) or
-    ``inner_iterations`` rounds are done."""
+    ``inner_iterations`` rounds are done. ``prior``: an extra Gaussian factor on D
+    (:func:`~shapefam.correspond.meanfield.update_deformations`)."""
     f = config.factors
     phi = mf.boundary_phi(samples, cov, f) if f.segmentation else None
     tol = config.tolerance * samples.scale
@@ -176,7 +177,7 @@ def infer_shape(state: mf.ShapeState, templates: mf.Templates, samples: mf.Shape
             mf.update_segmentations(state, templates, samples, phi)
             mf.deactivate_missing_parts(state)
         before = state.deform
-        mf.update_deformations(state, templates, samples, cov, f, config.deformation_iterations)
+        mf.update_deformations(state, templates, samples, cov, f, config.deformation_iterations, prior)
         settled = np.linalg.norm(state.deform - before, axis=1).mean() < tol
         if config.inner_sigma1:
             own = mf.shape_deformation_variance(state, samples, samples.scale)
