@@ -94,3 +94,29 @@ def test_baselines_sample_like_the_bsm(fitted, baseline):
     assert np.isnan(pts[~ex[:, data.point_labels]]).all() and np.isfinite(pts[ex[:, data.point_labels]]).all()
     with pytest.raises(InputError):
         m.sample(0)
+
+
+def test_joint_model_refines_states_with_the_bsm_prior(fitted):
+    import copy
+
+    from shapefam.bsm.joint import JointModel, beta_prior, group_to_top_points
+
+    coll, samples, model, data = fitted
+    bsm = BetaShapeMachine(FAST, seed=0).fit(data.points, data.exists, data.point_labels)
+    mean, prec = beta_prior(bsm, data.points, data.exists)
+    ok = data.exists[:, data.point_labels]
+    assert np.isfinite(mean).all() and (prec >= 0).all() and (prec[~ok] == 0).all() and (prec[ok] > 0).any()
+    mapping = group_to_top_points(model)
+    k = len(data.point_labels)
+    assert all(len(m) == len(g.templates_.points) and m.min() >= 0 and m.max() < k
+               for m, g in zip(mapping, model.group_models_))
+    # a mapped point carries the label of its group template point
+    for m, g in zip(mapping, model.group_models_):
+        assert (data.point_labels[m] == g.templates_.labels).all()
+    before = [model.state(t).deform.copy() for t in range(len(samples))]
+    joint = JointModel(copy.deepcopy(model), bsm_config=FAST, rounds=1).fit(samples, coll.label_names, fitted=True)
+    moved = [np.abs(joint.collection_.state(t).deform - before[t]).max() for t in range(len(samples))]
+    assert max(moved) > 0
+    assert joint.data_.points.shape == data.points.shape
+    with pytest.raises(InputError, match="rounds"):
+        JointModel(model, rounds=0).fit(samples, coll.label_names, fitted=True)
