@@ -6,7 +6,7 @@ from scipy.special import expit
 from shapefam.bsm.model import BetaShapeMachine, BSMConfig
 from shapefam.errors import InputError
 
-CONFIG = BSMConfig(h1_ratio=0.5, h2_ratio=0.5, h3_ratio=0.5)
+CONFIG = BSMConfig(layers=3, h1_ratio=0.5, h2_ratio=0.5, h3_ratio=0.5, pretrain_epochs=200, epochs=400)  # the thesis's 3 layers
 SCALES = (np.array([1.0, 1.0, 1.0]), np.array([2.0, 0.6, 1.0]))
 
 
@@ -151,3 +151,15 @@ def test_bad_input_is_refused():
         BetaShapeMachine(BSMConfig(layers=4)).fit(pts, exists, labels)
     with pytest.raises(RuntimeError, match="not fitted"):
         BetaShapeMachine().sample(3)
+
+
+def test_default_one_layer_model_learns_the_modes_too():
+    pts, exists, labels, mode, base = toy_family()
+    model = BetaShapeMachine(BSMConfig(h1_ratio=0.5), seed=0).fit(pts, exists, labels)
+    assert len(model.units_) == 1
+    ok = exists[:, labels]
+    assert np.abs(model.reconstruct(pts, exists) - pts)[ok].mean() < 0.05
+    samples, _ = model.sample(100, seed=2)
+    part0 = labels == 0
+    dist = np.stack([np.abs(samples[:, part0] - base[part0] * s).mean(axis=(1, 2)) for s in SCALES])
+    assert np.min(dist, axis=0).mean() < 0.05 and 0.2 < (dist[1] < dist[0]).mean() < 0.8

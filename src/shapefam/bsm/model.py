@@ -26,8 +26,18 @@ Where this departs from the thesis (figures: docs/bsm.md, benchmarks/bsm.py):
   how they start) and are kept at or above ``MIN_BIAS`` so every Beta stays proper.
 * The momentum rises from 0.5 towards ``momentum_max`` (0.9), not 1.0: at 1.0 the steps never
   decay.
-* ``negative_statistic="log_mean"`` (an option) uses ``E_Q[ln D] = psi(alpha) - psi(alpha+beta)``
-  in the negative phase instead of ``ln E_Q[D]``; the default is the thesis's.
+* The negative phase's point statistic is ``E_Q[ln D] = psi(alpha) - psi(alpha + beta)``
+  (``negative_statistic="log_mean"``), not the thesis's ``ln E_Q[D]`` (``"mean"``): ln of the mean
+  exceeds the mean of ln (Jensen), so the thesis's gradient pushes every a, b, c, d towards zero
+  and the hidden units never learn (toy data and 40 chairs: the reconstruction stays the mean
+  shape).
+* Steps are Adam's (``optimizer="adam"``), each unit's input moved by at most ``learning_rate``
+  per step, spread over its fan-in; the thesis's momentum steps with its bold-driver rate
+  (``"momentum"``, 0.001) barely move weights that must grow to the size of a0 + b0 (hundreds).
+* One hidden geometry layer by default (``layers=1``). The thesis found three best on thousands of
+  shapes; on our 40-shape families one layer synthesizes better (benchmarks/bsm.py: MMD, COV and
+  1-NNA), as the upper layers' few units (H3: 14 for 1782 chair points) squeeze every sample
+  through a handful of modes. ``layers=3`` is the thesis's model.
 """
 from __future__ import annotations
 
@@ -56,10 +66,10 @@ class BSMConfig:
     h1_ratio: float = 0.1            # H1 units per part = ratio x its points (thesis: 1/10)
     h2_ratio: float = 0.2            # |H2| = ratio x |H1| (thesis: 1/5)
     h3_ratio: float = 0.4            # |H3| = ratio x |H2| (thesis: 1/2.5)
-    layers: int = 3                  # hidden geometry layers, 1 to 3 (thesis: 3)
+    layers: int = 1                  # hidden geometry layers, 1 to 3 (thesis: 3; see the module docstring)
     structure_units: int | None = None   # |G| (thesis: |H1|)
-    pretrain_epochs: int = 200       # per layer
-    epochs: int = 400                # joint training
+    pretrain_epochs: int = 600       # per layer
+    epochs: int = 300                # joint training (layers > 1)
     structure_epochs: int = 300
     batch_size: int = 0              # 0: full batch
     optimizer: str = "adam"          # "adam", or "momentum" (thesis: momentum + bold-driver rate)
