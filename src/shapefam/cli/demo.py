@@ -6,7 +6,8 @@ bundled example mesh rendered to shaded, depth, normal and line-drawing images, 
 views of one surface point. Part 3, learned point descriptors: the shipped descriptor network
 matches the surface points of two generated chairs, each under its own random rotation. Part 4,
 the CRF deformation model: part templates learned from one labelled exemplar per group segment
-and match a small generated collection of chairs.
+and match a small generated collection of chairs. Part 5, the Beta Shape Machine: learned from
+those correspondences, it samples new chairs, assembled from the collection's parts.
 """
 from __future__ import annotations
 
@@ -49,7 +50,9 @@ def run(args):
     sections += render_part(shape, out / "render", args.size)
     note.append(f"Rendered mesh: {path.name}, {len(shape.mesh.faces)} faces.")
     sections += descriptor_part(out / "descriptors")
-    sections += correspond_part(out / "correspond")
+    corr_sections, fitted = correspond_part(out / "correspond")
+    sections += corr_sections
+    sections += bsm_part(out / "bsm", *fitted)
     page = write_gallery_page(out / "index.html", "shapefam demo", sections, note=" ".join(note))
     print(f"wrote {page}")
     return 0
@@ -140,8 +143,9 @@ def descriptor_part(out: Path, family: str = "chairs", seeds=(2000, 2001), point
     return [("Learned point descriptors (thesis 3.1)", [(str(png), caption)])]
 
 
-def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: int = 800) -> list:
-    """Segmentations and fuzzy correspondences of a small generated collection (thesis 3.2)."""
+def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: int = 800) -> tuple[list, tuple]:
+    """Segmentations and fuzzy correspondences of a small generated collection (thesis 3.2); also
+    returns ``(collection, samples, model, face labels)`` for the BSM part."""
     from dataclasses import replace
 
     from shapefam.correspond import CollectionModel, DeformationConfig, face_labels, sample_shape
@@ -162,8 +166,26 @@ def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: 
     c = next((j for j in range(len(coll)) if groups[j] != groups[a]), b)
     same = matches_png(model, coll, samples, a, b, out / "matches_same_group.png")
     cross = matches_png(model, coll, samples, a, c, out / "matches_across_groups.png")
-    return [("CRF deformation model (thesis 3.2)", [
+    sections = [("CRF deformation model (thesis 3.2)", [
         (str(seg), f"{shapes} generated {family}, grouped by affinity propagation; only each group's exemplar "
                    "came with part labels, every other shape was labelled by the learned part templates"),
         (str(same), "fuzzy point correspondences within a group"),
         (str(cross), "and across groups, through the high-level part templates")])]
+    return sections, (coll, samples, model, [s.labels for s in labelled])
+
+
+def bsm_part(out: Path, coll, samples, model, face_labels, n: int = 6) -> list:
+    """A Beta Shape Machine learned from the CRF's correspondences of the same collection, and new
+    shapes sampled from it and assembled from the collection's parts (thesis 3.3)."""
+    from shapefam.bsm import BSMConfig, BetaShapeMachine, from_collection, synthesize
+    from shapefam.bsm.plots import samples_png
+
+    data = from_collection(model, samples, [s.name for s in coll])
+    bsm = BetaShapeMachine(BSMConfig(pretrain_epochs=300), seed=0).fit(data.points, data.exists, data.point_labels)
+    shapes, points, _ = synthesize(bsm, data, [s.mesh for s in coll], face_labels, n, seed=1)
+    out.mkdir(parents=True, exist_ok=True)
+    png = samples_png(shapes, points, data.point_labels, out / "samples.png")
+    return [("Beta Shape Machine (thesis 3.3)", [
+        (str(png), f"{n} new shapes: points sampled from a BSM trained on the {len(coll)} chairs' corresponded "
+                   "points (top, coloured by part), each assembled from the nearest training parts bent towards "
+                   "them by embedded deformation (bottom)")])]
