@@ -188,3 +188,16 @@ def test_label_without_candidate(training):
     exists[:, LEG] = False
     err = bad(training, train_exists=exists)
     assert err.field == "label 1" and "1" in str(err)
+
+
+def test_stray_fragments_of_a_part_are_left_out():
+    from shapefam.bsm.assemble import drop_fragments
+
+    big = trimesh.creation.box(extents=(1, 1, 1))
+    speck = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    speck.apply_translation((3, 0, 0))
+    both = trimesh.util.concatenate([big, speck])
+    v, f = drop_fragments(np.asarray(both.vertices), np.asarray(both.faces), 0.03)
+    assert len(f) == len(big.faces) and np.abs(v).max() <= 0.5 + 1e-9
+    v2, f2 = drop_fragments(np.asarray(both.vertices), np.asarray(both.faces), 0.0)
+    assert len(f2) == len(both.faces)

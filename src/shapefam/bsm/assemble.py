@@ -82,9 +82,27 @@ def _submesh(mesh: trimesh.Trimesh, faces_mask: np.ndarray) -> tuple[np.ndarray,
     return np.asarray(mesh.vertices, np.float64)[used], inverse.reshape(faces.shape)
 
 
+def drop_fragments(vertices: np.ndarray, faces: np.ndarray, min_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """The part without its edge-connected pieces smaller than ``min_fraction`` of its area: the
+    stray faces a segmentation gives a label at another part's boundary."""
+    if min_fraction <= 0 or len(faces) == 0:
+        return vertices, faces
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    adj = mesh.face_adjacency
+    graph = coo_matrix((np.ones(len(adj)), (adj[:, 0], adj[:, 1])), shape=(len(faces), len(faces)))
+    _, comp = connected_components(graph, directed=False)
+    area = np.bincount(comp, weights=mesh.area_faces)
+    keep = area[comp] >= min_fraction * area.sum()
+    used, inverse = np.unique(faces[keep], return_inverse=True)
+    return vertices[used], inverse.reshape(-1, 3)
+
+
 def assemble_shape(sample_points, sample_exists, point_labels, train_points, train_exists,
                    meshes, face_labels, *, exclude=(), deform=True, num_nodes=100,
-                   neighbours=20) -> AssembledShape:
+                   neighbours=20, min_fragment: float = 0.03) -> AssembledShape:
     """Assemble a mesh for a sampled point cloud from the closest training parts.
 
     Parameters
@@ -109,6 +127,9 @@ def assemble_shape(sample_points, sample_exists, point_labels, train_points, tra
         training parts as they are.
     num_nodes, neighbours : int, optional
         Deformation graph size and node neighbourhood (thesis: 100 and 20).
+    min_fragment : float, optional
+        Pieces of a cut part (edge-connected) with less than this fraction of its area are left
+        out (:func:`drop_fragments`); the thesis removed shapes with flawed boundaries by hand.
 
     Returns
     -------
@@ -145,7 +166,7 @@ def assemble_shape(sample_points, sample_exists, point_labels, train_points, tra
         dist = [float(np.linalg.norm(train[t, part] - pts[part], axis=1).mean()) for t in candidates]
         best = int(np.argmin(dist))
         shape = candidates[best]
-        v, f = _submesh(meshes[shape], f_labels[shape] == label)
+        v, f = drop_fragments(*_submesh(meshes[shape], f_labels[shape] == label), min_fragment)
         if deform:
             v = embedded_deform(v, train[shape, part], pts[part], num_nodes=num_nodes,
                                 neighbours=neighbours)
