@@ -110,7 +110,7 @@ def from_collection(model, samples: Sequence[mf.ShapeSamples], names: Sequence[s
         offset += k_top
         for h, g in enumerate(holders):
             in_group = top_model.deformed_templates(h)      # high-level points in g's template frame
-            for j, t in enumerate(model._members[g]):
+            for j, t in enumerate(np.flatnonzero(model.clustering_.labels == g)):
                 state = model.state(int(t))
                 if not state.active[lab]:
                     continue

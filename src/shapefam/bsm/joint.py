@@ -79,33 +79,16 @@ def group_to_top_points(model: CollectionModel) -> list[np.ndarray]:
     return out
 
 
-def calibrated_precision(mean: np.ndarray, data: CorrespondedShapes) -> np.ndarray:
-    """(K, 3) precision per point and axis from how far the BSM's modes lie from the training
-    points themselves, pooled over the shapes having the point."""
-    ok = data.exists[:, data.point_labels]
-    err = np.where(ok[:, :, None], (mean - data.points) ** 2, np.nan)
-    var = np.nanmean(err, axis=0)
-    floor = 1e-6 * float(np.nanmax(np.abs(data.points))) ** 2
-    return 1.0 / np.maximum(np.nan_to_num(var, nan=np.inf), floor)
-
-
 def refine_with_prior(model: CollectionModel, samples: Sequence[mf.ShapeSamples], bsm: BetaShapeMachine,
-                      data: CorrespondedShapes, *, prior_weight: float = 1.0, precision: str = "beta",
-                      mapping=None) -> None:
+                      data: CorrespondedShapes, *, prior_weight: float = 1.0, mapping=None) -> None:
     """One pass of joint mean-field inference: every shape's Q(D), Q(U), Q(S) re-inferred under its
-    group's templates with the BSM factor on D (in place on ``model``'s states). ``precision``:
-    the Laplace approximation's own (``"beta"``) or ``"calibrated"`` from the BSM's error on the
-    training points."""
+    group's templates with the BSM factor on D (in place on ``model``'s states)."""
     cfg = model.config if model.config is not None else DeformationConfig()
     mapping = group_to_top_points(model) if mapping is None else mapping
     mean, prec = beta_prior(bsm, data.points, data.exists)
-    if precision == "calibrated":
-        prec = np.where(prec > 0, calibrated_precision(mean, data)[None], 0.0)
-    elif precision != "beta":
-        raise InputError(f"must be 'beta' or 'calibrated', got {precision!r}", field="precision")
     mean = mean + data.centers[:, None, :]                       # back to each shape's coordinates
     for t, smp in enumerate(samples):
-        g = model._shape_group[t]
+        g = int(model.clustering_.labels[t])
         gm = model.group_models_[g]
         state = model.state(t)
         k = mapping[g]
@@ -149,9 +132,8 @@ class JointModel:
     """
 
     def __init__(self, collection: CollectionModel | None = None, *, bsm_config: BSMConfig | None = None,
-                 rounds: int = 3, prior_weight: float = 1.0, precision: str = "beta", seed: int = 0):
+                 rounds: int = 3, prior_weight: float = 1.0, seed: int = 0):
         self.collection = collection
-        self.precision = precision
         self.bsm_config = bsm_config
         self.rounds = rounds
         self.prior_weight = prior_weight
@@ -174,8 +156,7 @@ class JointModel:
         for r in (rounds if progress is None else progress(rounds, total=self.rounds, desc="joint")):
             data = from_collection(model, samples)
             bsm = BetaShapeMachine(self.bsm_config, seed=self.seed + r).fit(data.points, data.exists, data.point_labels)
-            refine_with_prior(model, samples, bsm, data, prior_weight=self.prior_weight, precision=self.precision,
-                              mapping=mapping)
+            refine_with_prior(model, samples, bsm, data, prior_weight=self.prior_weight, mapping=mapping)
             log.info("joint round %d done", r + 1)
         self.collection_ = model
         self.bsm_ = bsm

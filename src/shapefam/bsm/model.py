@@ -86,7 +86,6 @@ class BSMConfig:
     init_scale: float = 1e-3         # a, b, c, d ~ U[1e-7, this] (thesis: 1e-3)
     weight_std: float = 0.1 ** 0.5   # other weights ~ N(0, 0.1) (thesis: variance 0.1)
     negative_statistic: str = "log_mean"  # "log_mean" (E[ln D]) or "mean" (thesis: ln E[D])
-    init_concentration: float | None = None   # a0 + b0 at the start (None: method of moments)
 
     def check(self):
         if self.optimizer not in ("adam", "momentum"):
@@ -223,8 +222,6 @@ class BetaShapeMachine:
         var = (((d01 - mean) ** 2) * w).sum(axis=0) / cnt
         var = np.maximum(var, 1e-4)
         conc = np.clip(mean * (1 - mean) / var - 1.0, 2.0, 1e3)
-        if cfg.init_concentration is not None:
-            conc = np.full_like(mean, cfg.init_concentration)
         self.a0_ = np.maximum(mean * conc, MIN_BIAS)
         self.b0_ = np.maximum((1 - mean) * conc, MIN_BIAS)
         lo = 1e-7
@@ -375,65 +372,9 @@ class BetaShapeMachine:
         s = np.sign(w[:, None, :] - w[safe]) * (nbr >= 0)[:, :, None]
         return s.sum(axis=1).reshape(weights.shape)
 
-    def _point_statistics(self, d01, exists, q1):
-        """Per part the sufficient statistics <ln D H>, <ln D (1-H)>, ... averaged over the batch."""
-        t = len(d01)
-        stats = []
-        for lab, (ln_d, ln_1d) in enumerate(self._log_terms(d01, exists)):
-            q = q1[:, self.h1_slices_[lab]]
-            stats.append((ln_d.T @ q / t, ln_1d.T @ q / t, ln_d.T @ (1 - q) / t, ln_1d.T @ (1 - q) / t,
-                          ln_d.mean(axis=0), ln_1d.mean(axis=0)))
-        return stats
-
-    def _negative_logs(self, neg, exists):
-        """The negative phase's D statistics: ln E[D] (thesis) or E[ln D] (``log_mean``)."""
-        if self._cfg.negative_statistic == "mean":
-            return neg.points, None
-        alpha, beta = self._beta_params(neg.hidden[0])
-        return neg.points, (digamma(alpha) - digamma(alpha + beta), digamma(beta) - digamma(alpha + beta))
-
-    def _geometry_step(self, batch_d, batch_e, rng, mom, lr, epoch, layers, train_points=True,
-                       train_layers=None):
-        """One CD step of the geometry part with ``layers`` hidden layers; returns the batch's
-        reconstruction error sum |D E - D' E|."""
-        cfg = self._cfg
-        mu = self._momentum(epoch)
-        pos = self._bottom_up(batch_d, batch_e, layers=layers)
-        top = (rng.random(pos.hidden[-1].shape) < pos.hidden[-1]).astype(np.float64)
-        neg = self._top_down(top, batch_e, layers=layers)
-        pe = batch_e[:, self.point_labels_][:, :, None]
-        err = float(np.abs((batch_d - neg.points) * pe).sum())
-        train_layers = range(layers) if train_layers is None else train_layers
-        if train_points:
-            ps = self._point_statistics(batch_d, batch_e, pos.hidden[0])
-            nd, nlog = self._negative_logs(neg, batch_e)
-            if nlog is None:
-                ns = self._point_statistics(nd, batch_e, neg.hidden[0])
-            else:
-                ns = self._point_statistics_from_logs(nlog, batch_e, neg.hidden[0])
-            for lab, p in enumerate(self.parts_):
-                if len(p) == 0:
-                    continue
-                for j, (name, lst) in enumerate((("a", self.a_), ("b", self.b_), ("c", self.c_), ("d", self.d_))):
-                    grad = ps[lab][j] - ns[lab][j]
-                    grad = grad - cfg.lambda_smooth * self._smooth_sign(lab, lst[lab]) - cfg.lambda_sparse * np.sign(lst[lab])
-                    lst[lab] = np.maximum(lst[lab] + mom.step(f"{name}{lab}", grad, mu, lr, 3 * len(p)), 0.0)
-                for j, (name, arr) in enumerate((("a0", self.a0_), ("b0", self.b0_))):
-                    grad = (ps[lab][4 + j] - ns[lab][4 + j]).reshape(len(p), 3)
-                    grad = grad - cfg.lambda_smooth * self._smooth_sign(lab, arr[p]) - cfg.lambda_sparse * np.sign(arr[p])
-                    arr[p] = np.maximum(arr[p] + mom.step(f"{name}{lab}", grad, mu, lr), MIN_BIAS)
-        t = len(batch_d)
-        for i in train_layers:
-            g = (pos.hidden[i].mean(axis=0) - neg.hidden[i].mean(axis=0)) - cfg.lambda_sparse * np.sign(self.biases_[i])
-            self.biases_[i] = self.biases_[i] + mom.step(f"w{i}0", g, mu, lr)
-            if i + 1 < layers:
-                g = (pos.hidden[i].T @ pos.hidden[i + 1] - neg.hidden[i].T @ neg.hidden[i + 1]) / t
-                g = g - cfg.lambda_sparse * np.sign(self.weights_[i])
-                self.weights_[i] = self.weights_[i] + mom.step(f"w{i}{i + 1}", g, mu, lr, max(self.units_[i], self.units_[i + 1]))
-        return err
-
-    def _point_statistics_from_logs(self, nlog, exists, q1):
-        ln_d_all, ln_1d_all = nlog
+    def _point_statistics(self, ln_d_all, ln_1d_all, exists, q1):
+        """Per part the sufficient statistics <ln D H>, <ln(1-D) H>, <ln D (1-H)>, <ln(1-D) (1-H)>,
+        <ln D>, <ln(1-D)> averaged over the batch, from (T, K, 3) values of ln D and ln(1 - D)."""
         t = len(q1)
         stats = []
         for lab, p in enumerate(self.parts_):
@@ -444,6 +385,48 @@ class BetaShapeMachine:
             stats.append((ln_d.T @ q / t, ln_1d.T @ q / t, ln_d.T @ (1 - q) / t, ln_1d.T @ (1 - q) / t,
                           ln_d.mean(axis=0), ln_1d.mean(axis=0)))
         return stats
+
+    def _negative_logs(self, neg):
+        """The negative phase's ln D and ln(1 - D): of the expectations (thesis, ``"mean"``) or their
+        expectations under the Beta, psi(alpha) - psi(alpha + beta) (``"log_mean"``)."""
+        if self._cfg.negative_statistic == "mean":
+            return np.log(neg.points), np.log1p(-neg.points)
+        alpha, beta = self._beta_params(neg.hidden[0])
+        return digamma(alpha) - digamma(alpha + beta), digamma(beta) - digamma(alpha + beta)
+
+    def _geometry_step(self, batch_d, batch_e, rng, mom, lr, epoch, layers, train_layers=None):
+        """One CD step of the geometry part with ``layers`` hidden layers; returns the batch's
+        reconstruction error sum |D E - D' E|."""
+        cfg = self._cfg
+        mu = self._momentum(epoch)
+        pos = self._bottom_up(batch_d, batch_e, layers=layers)
+        top = (rng.random(pos.hidden[-1].shape) < pos.hidden[-1]).astype(np.float64)
+        neg = self._top_down(top, batch_e, layers=layers)
+        pe = batch_e[:, self.point_labels_][:, :, None]
+        err = float(np.abs((batch_d - neg.points) * pe).sum())
+        train_layers = range(layers) if train_layers is None else train_layers
+        ps = self._point_statistics(np.log(batch_d), np.log1p(-batch_d), batch_e, pos.hidden[0])
+        ns = self._point_statistics(*self._negative_logs(neg), batch_e, neg.hidden[0])
+        for lab, p in enumerate(self.parts_):
+            if len(p) == 0:
+                continue
+            for j, (name, lst) in enumerate((("a", self.a_), ("b", self.b_), ("c", self.c_), ("d", self.d_))):
+                grad = ps[lab][j] - ns[lab][j]
+                grad = grad - cfg.lambda_smooth * self._smooth_sign(lab, lst[lab]) - cfg.lambda_sparse * np.sign(lst[lab])
+                lst[lab] = np.maximum(lst[lab] + mom.step(f"{name}{lab}", grad, mu, lr, 3 * len(p)), 0.0)
+            for j, (name, arr) in enumerate((("a0", self.a0_), ("b0", self.b0_))):
+                grad = (ps[lab][4 + j] - ns[lab][4 + j]).reshape(len(p), 3)
+                grad = grad - cfg.lambda_smooth * self._smooth_sign(lab, arr[p]) - cfg.lambda_sparse * np.sign(arr[p])
+                arr[p] = np.maximum(arr[p] + mom.step(f"{name}{lab}", grad, mu, lr), MIN_BIAS)
+        t = len(batch_d)
+        for i in train_layers:
+            g = (pos.hidden[i].mean(axis=0) - neg.hidden[i].mean(axis=0)) - cfg.lambda_sparse * np.sign(self.biases_[i])
+            self.biases_[i] = self.biases_[i] + mom.step(f"w{i}0", g, mu, lr)
+            if i + 1 < layers:
+                g = (pos.hidden[i].T @ pos.hidden[i + 1] - neg.hidden[i].T @ neg.hidden[i + 1]) / t
+                g = g - cfg.lambda_sparse * np.sign(self.weights_[i])
+                self.weights_[i] = self.weights_[i] + mom.step(f"w{i}{i + 1}", g, mu, lr, max(self.units_[i], self.units_[i + 1]))
+        return err
 
     def _hidden_rbm_step(self, lower, i, rng, mom, lr, epoch):
         """Pre-training of the coupling between hidden layers i and i+1 as an RBM on ``lower``
@@ -524,18 +507,18 @@ class BetaShapeMachine:
         self.history_ = []
         layers = len(self.units_)
 
-        def geo(num_layers, train_points, train_layers):
+        def geo(num_layers, train_layers):
             return lambda idx, mom, lr, ep: self._geometry_step(d01[idx], e[idx], rng, mom, lr, ep, num_layers,
-                                                                train_points, train_layers)
+                                                                train_layers)
         # layer-wise pre-training, then all layers jointly
-        self._run_stage("pretrain D-H1", cfg.pretrain_epochs, geo(1, True, [0]), len(d), rng, progress)
+        self._run_stage("pretrain D-H1", cfg.pretrain_epochs, geo(1, [0]), len(d), rng, progress)
         for i in range(layers - 1):
             below = self._bottom_up(d01, e, layers=i + 1).hidden[i]
             self._run_stage(f"pretrain H{i + 1}-H{i + 2}", cfg.pretrain_epochs,
                             lambda idx, mom, lr, ep, i=i, below=below: self._hidden_rbm_step(below[idx], i, rng, mom, lr, ep),
                             len(d), rng, progress)
         if layers > 1:
-            self._run_stage("joint", cfg.epochs, geo(layers, True, None), len(d), rng, progress)
+            self._run_stage("joint", cfg.epochs, geo(layers, None), len(d), rng, progress)
         self._run_stage("structure E-G", cfg.structure_epochs,
                         lambda idx, mom, lr, ep: self._structure_step(ef[idx], rng, mom, lr, ep), len(d), rng, progress)
         self._train_top_mean = self._bottom_up(d01, e).hidden[-1].mean(axis=0)
@@ -693,7 +676,8 @@ class BetaShapeMachine:
 
 
 def save_model(model: BetaShapeMachine, path) -> "Path":
-    """Write a fitted model to one ``.npz`` file (atomically), with the library version."""
+    """Write a fitted model to one ``.npz`` file (atomically), with the library version. The file
+    keeps the training points too: sampling with ``start="data"`` starts from them."""
     import json
     from pathlib import Path
 
