@@ -163,3 +163,19 @@ def test_default_one_layer_model_learns_the_modes_too():
     part0 = labels == 0
     dist = np.stack([np.abs(samples[:, part0] - base[part0] * s).mean(axis=(1, 2)) for s in SCALES])
     assert np.min(dist, axis=0).mean() < 0.05 and 0.2 < (dist[1] < dist[0]).mean() < 0.8
+
+
+def test_prior_start_and_given_top_layers(fitted):
+    model, pts, exists, labels, mode, base = fitted
+    samples, ex = model.sample(50, seed=4, start="prior")
+    assert np.isfinite(samples[ex[:, labels]]).all()
+    # the top layer of a shape of each mode, given directly, brings back that mode
+    top = model.transform(pts, exists)
+    for m in (0, 1):
+        i = int(np.flatnonzero((mode == m) & exists[:, 1])[0])
+        got, _ = model.sample(1, seed=0, top=top[i:i + 1], exists=exists[i:i + 1])
+        part0 = labels == 0
+        near = [np.abs(got[0, part0] - base[part0] * s).mean() for s in SCALES]
+        assert int(np.argmin(near)) == m
+    with pytest.raises(InputError, match="start"):
+        model.sample(2, start="nowhere")
