@@ -43,9 +43,8 @@ MIN_PRECISION_UNIT = 1.0   # a Beta flatter than this (in unit-box coordinates) 
 def beta_prior(bsm: BetaShapeMachine, points: np.ndarray, exists: np.ndarray):
     """(T, K, 3) mode and precision of the Laplace approximation of the BSM's factor on each
     point, in the points' coordinates, given the shapes' current ``points`` and ``exists``."""
-    d01, e = bsm._prepare(points, exists)
-    q1 = bsm._bottom_up(d01, e).hidden[0]
-    alpha, beta = bsm._beta_params(q1)
+    alpha, beta = bsm.point_factors(points, exists)
+    e = np.asarray(exists).astype(bool)
     peaked = (alpha > 1) & (beta > 1)
     mode = np.where(peaked, (alpha - 1) / np.maximum(alpha + beta - 2, 1e-12), alpha / (alpha + beta))
     mode = np.clip(mode, EDGE, 1 - EDGE)

@@ -558,6 +558,12 @@ class BetaShapeMachine:
         d01, e = self._prepare(points, exists)
         return self._bottom_up(d01, e).hidden
 
+    def point_factors(self, points, exists):
+        """(T, K, 3) alpha, beta of the Beta factor on each coordinate (in the unit box) given the
+        shapes' mean-field Q(H1): the BSM's say on where each point should be."""
+        d01, e = self._prepare(points, exists)
+        return self._beta_params(self._bottom_up(d01, e).hidden[0])
+
     def reconstruct(self, points, exists, *, seed: int | None = None) -> np.ndarray:
         """(T, K, 3): the negative-phase reconstruction: top layer sampled from its posterior (or
         taken as its probabilities when ``seed`` is None), then top-down mean field."""
