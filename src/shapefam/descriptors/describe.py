@@ -37,15 +37,16 @@ class PointDescriber:
     def dim(self) -> int:
         return self.model.config.out_dim
 
-    def render(self, mesh, points, face_ids=None, *, seed: int = 0) -> np.ndarray:
-        """(n, V, S, S) uint8 local views of ``points`` on ``mesh``, as the network was trained on."""
+    def render(self, mesh, points, face_ids=None, *, seed: int = 0, front=None) -> np.ndarray:
+        """(n, V, S, S) uint8 local views of ``points`` on ``mesh``, as the network was trained on
+        (``front``: normals to keep the cameras in front of, for one-sided surfaces such as scans)."""
         from shapefam.render import local_views
 
         v = self.views
         imgs = local_views(mesh, points, face_ids, resolution=int(v["image_size"]),
                            num_directions=int(v["num_directions"]), k=int(v["k"]),
                            distances=tuple(v["distances"]), rotations=1, seed=seed,
-                           up=v.get("up", "world"))
+                           up=v.get("up", "world"), front=front)
         return np.clip(np.rint(imgs * 255.0), 0, 255).astype(np.uint8)
 
     def describe_views(self, views: np.ndarray, *, batch: int = 64) -> np.ndarray:
@@ -58,9 +59,10 @@ class PointDescriber:
                              field="views")
         return describe_views(self.model, views, batch=batch)
 
-    def describe(self, mesh, points, face_ids=None, *, seed: int = 0, batch: int = 64) -> np.ndarray:
-        """(n, dim) float32 descriptors of surface points (or face ids) of a mesh."""
-        return self.describe_views(self.render(mesh, points, face_ids, seed=seed), batch=batch)
+    def describe(self, mesh, points, face_ids=None, *, seed: int = 0, batch: int = 64, front=None) -> np.ndarray:
+        """(n, dim) float32 descriptors of surface points (or face ids) of a mesh (``front``: see
+        :meth:`render`)."""
+        return self.describe_views(self.render(mesh, points, face_ids, seed=seed, front=front), batch=batch)
 
 
 def shipped_describers() -> dict[str, Path]:

@@ -21,7 +21,8 @@ def position_colours(points: np.ndarray) -> np.ndarray:
 def _panel(ax, shape, points, colours, title, azimuth, elevation):
     from shapefam.datasets.families.gallery import _view, draw_shape
 
-    draw_shape(ax, type(shape)(mesh=shape.mesh, name=shape.name), azimuth=azimuth, elevation=elevation)
+    draw_shape(ax, type(shape)(mesh=shape.mesh, points=shape.points, name=shape.name), azimuth=azimuth,
+               elevation=elevation)
     for coll in ax.collections:  # one light grey under the points, so their colours read
         coll.set_facecolor((0.86, 0.86, 0.86))
         coll.set_edgecolor((0.80, 0.80, 0.80))

@@ -171,10 +171,13 @@ def kmedoids_sphere(directions, k: int, seed=0, max_iter: int = 100) -> np.ndarr
 
 
 def select_view_directions(mesh, points, face_ids=None, *, num_directions: int = 150, k: int = 3,
-                           seed=0, resolution: int = 256, backend: str | None = None):
+                           seed=0, resolution: int = 256, backend: str | None = None, front=None):
     """K representative visible viewing directions per point (thesis 3.1.3 pre-processing).
 
-    Parameters are those of :func:`visible_directions` plus ``k`` and ``seed`` (K-medoids).
+    Parameters are those of :func:`visible_directions` plus ``k`` and ``seed`` (K-medoids) and
+    ``front``: optional (n, 3) normals; directions behind them are not used. A one-sided
+    surface, such as a scan drawn as discs, is visible from behind, where a closed mesh would
+    hide it.
 
     Returns
     -------
@@ -187,6 +190,9 @@ def select_view_directions(mesh, points, face_ids=None, *, num_directions: int =
         p, fid = _points_and_faces(renderer, points, face_ids)
         dirs, vis = visible_directions(renderer, p, fid, num_directions=num_directions,
                                        resolution=resolution)
+        if front is not None:
+            nrm = check_array("front", front, shape=(len(p), 3), dtype_kind="f", finite=True)
+            vis = vis & (nrm @ dirs.T > 0)
         center, _ = bounding_sphere(renderer.vertices)
         rng = np.random.default_rng(seed)
         out = np.empty((len(p), k, 3))
@@ -266,7 +272,7 @@ def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_directions: int = 150,
                 k: int = 3, distances=(0.25, 0.5, 0.75), rotations: int = 4, seed=0,
                 batch: int = 32, visibility_resolution: int = 256, backend: str | None = None,
-                directions=None, return_directions: bool = False, up: str = "world"):
+                directions=None, return_directions: bool = False, up: str = "world", front=None):
     """Shaded local views around surface points (thesis 3.1.3; see the module docstring).
 
     Parameters
@@ -289,6 +295,9 @@ def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_direc
         of selecting them (:func:`select_view_directions`).
     return_directions : bool
         Also return the (n, k, 3) directions used.
+    front : (n, 3) float, optional
+        Normals of the points: directions behind them are not selected (for one-sided
+        surfaces such as point clouds drawn as discs; see :func:`select_view_directions`).
     up : str
         The images' "up": ``"world"`` (+Y, the thesis's setting; a rotated shape gives rolled
         views, which the in-plane rotations only partly cover) or ``"centroid"`` (towards the
@@ -321,7 +330,7 @@ def local_views(mesh, points, face_ids=None, *, resolution: int = 227, num_direc
             k = dirs.shape[1]
         elif n:
             dirs = select_view_directions(renderer, p, fid, num_directions=num_directions, k=k,
-                                          seed=seed, resolution=visibility_resolution)
+                                          seed=seed, resolution=visibility_resolution, front=front)
         else:
             dirs = np.zeros((0, k, 3))
         per_point = k * m

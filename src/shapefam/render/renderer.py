@@ -102,6 +102,47 @@ def _disc(sides: int):
     return v, f
 
 
+def splat_geometry(points, normals=None, radius: float | None = None, *, subdivisions: int = 1,
+                   disc_sides: int = 8):
+    """A proxy mesh for a point cloud: an icosphere per point (no normals) or a disc facing each
+    point's normal, of the given ``radius`` (one value or one per point; default 0.5 % of the
+    bounding-box diagonal).
+
+    Returns ``vertices (n * v, 3)``, ``faces (n * f, 3)`` and ``f``, the faces per point: face
+    ``i`` belongs to point ``i // f``.
+    """
+    p = check_array("points", points, shape=(None, 3), dtype_kind="fiu", finite=True)
+    if len(p) == 0:
+        raise InputError("the point cloud is empty", field="points")
+    p = p.astype(np.float64)
+    if radius is None:
+        diag = float(np.linalg.norm(p.max(0) - p.min(0)))
+        radius = 0.005 * diag if diag > 0 else 0.01
+    r = np.asarray(radius, dtype=np.float64)
+    if r.ndim == 1 and len(r) != len(p):
+        raise InputError(f"{len(r)} radii for {len(p)} points", field="radius")
+    if r.ndim > 1 or not (np.isfinite(r).all() and (r > 0).all()):
+        raise InputError(f"must be positive (one value or one per point), got {radius}", field="radius")
+    r = r.reshape(-1, 1, 1) if r.ndim else r
+    if normals is None:
+        pv, pf = _icosphere(subdivisions)
+        verts = p[:, None, :] + r * pv[None]
+    else:
+        nrm = check_array("normals", normals, shape=(len(p), 3), dtype_kind="f", finite=True)
+        nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        pv, pf = _disc(disc_sides)
+        # an orthonormal frame (a, b) in each point's tangent plane
+        helper = np.where(np.abs(nrm[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        a = np.cross(nrm, helper)
+        a /= np.linalg.norm(a, axis=1, keepdims=True)
+        b = np.cross(nrm, a)
+        verts = (p[:, None, :] + r * (pv[None, :, :1] * a[:, None] + pv[None, :, 1:2]
+                                      * b[:, None]))
+    nv = len(pv)
+    faces = (pf[None] + nv * np.arange(len(p))[:, None, None]).reshape(-1, 3)
+    return verts.reshape(-1, 3), faces, len(pf)
+
+
 class PointCloudRenderer:
     """A point cloud drawn as small spheres (no normals) or oriented discs (with normals).
 
@@ -123,35 +164,11 @@ class PointCloudRenderer:
 
     def __init__(self, points, normals=None, radius: float | None = None, *,
                  backend: str | None = None, subdivisions: int = 1, disc_sides: int = 8):
-        p = check_array("points", points, shape=(None, 3), dtype_kind="fiu", finite=True)
-        if len(p) == 0:
-            raise InputError("the point cloud is empty", field="points")
-        p = p.astype(np.float64)
-        if radius is None:
-            diag = float(np.linalg.norm(p.max(0) - p.min(0)))
-            radius = 0.005 * diag if diag > 0 else 0.01
-        if not radius > 0:
-            raise InputError(f"must be positive, got {radius}", field="radius")
-        if normals is None:
-            pv, pf = _icosphere(subdivisions)
-            verts = p[:, None, :] + radius * pv[None]
-        else:
-            nrm = check_array("normals", normals, shape=(len(p), 3), dtype_kind="f", finite=True)
-            nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
-            pv, pf = _disc(disc_sides)
-            # an orthonormal frame (a, b) in each point's tangent plane
-            helper = np.where(np.abs(nrm[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-            a = np.cross(nrm, helper)
-            a /= np.linalg.norm(a, axis=1, keepdims=True)
-            b = np.cross(nrm, a)
-            verts = (p[:, None, :] + radius * (pv[None, :, :1] * a[:, None] + pv[None, :, 1:2]
-                                               * b[:, None]))
-        nv = len(pv)
-        faces = (pf[None] + nv * np.arange(len(p))[:, None, None]).reshape(-1, 3)
-        self.faces_per_point = len(pf)
-        self._mesh = MeshRenderer((verts.reshape(-1, 3), faces), backend=backend)
+        verts, faces, self.faces_per_point = splat_geometry(points, normals, radius, subdivisions=subdivisions,
+                                                            disc_sides=disc_sides)
+        self._mesh = MeshRenderer((verts, faces), backend=backend)
         self.backend = self._mesh.backend
-        self.points = p
+        self.points = np.asarray(points, dtype=np.float64)
 
     def render(self, cameras, outputs=ALL_OUTPUTS, background: float = 1.0) -> dict:
         """Same as :meth:`MeshRenderer.render`; ``face_id`` holds point indices."""
