@@ -3,6 +3,9 @@
     shapefam descriptors views --family chairs --shapes 60 --out DIR [--first 0] [--points 512]
     shapefam descriptors compute MESH --model MODEL.pt --out FILE.npz [--points 1024]
     shapefam descriptors match A.off B.off --model MODEL.pt --out match.png [--points 512]
+    shapefam descriptors segmenter COLLECTION --model chairs --out seg.npz [--points 256]
+    shapefam descriptors segment MESH --segmenter seg.npz --out labels.seg [--picture P.png]
+    shapefam descriptors match-scan SCAN.ply MESH --model chairs --out match.png
 
 Training is ``shapefam train descriptors`` (see ``shapefam train descriptors --help``).
 """
@@ -56,6 +59,39 @@ def register(subparsers) -> None:
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--out", required=True, help="PNG path")
     m.set_defaults(func=_match)
+
+    t = sub.add_parser("segmenter", help="train a mesh labeller (JointBoost + graph cuts) on a labelled collection")
+    t.add_argument("collection", help="a collection folder (shapefam collection make) whose meshes carry labels")
+    t.add_argument("--model", default="chairs", help="descriptor network file, or a shipped family name")
+    t.add_argument("--descriptor", default="both", choices=("learned", "hand-crafted", "both"),
+                   help="what describes the points; both labelled held-out chairs and airplanes best "
+                        "(benchmarks/segmentation.py)")
+    t.add_argument("--points", type=int, default=256, help="surface samples per training shape (thesis: 256)")
+    t.add_argument("--rounds", type=int, default=300, help="JointBoost rounds")
+    t.add_argument("--smoothness", type=float, default=8.0, help="graph-cut smoothness")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", required=True, help=".npz segmenter file")
+    t.set_defaults(func=_segmenter)
+
+    g = sub.add_parser("segment", help="label the faces of a mesh with a trained segmenter")
+    g.add_argument("mesh")
+    g.add_argument("--segmenter", required=True, help="file written by 'shapefam descriptors segmenter'")
+    g.add_argument("--points", type=int, default=256, help="surface samples to describe")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--out", required=True, help=".seg file: one label per face")
+    g.add_argument("--picture", help="also draw the labelled mesh to this PNG")
+    g.set_defaults(func=_segment)
+
+    s = sub.add_parser("match-scan", help="dense matches of a partial scan (point cloud) on a complete mesh")
+    s.add_argument("scan", help="point cloud (.ply with or without normals, .pts)")
+    s.add_argument("mesh")
+    s.add_argument("--model", default="chairs", help="as for compute")
+    s.add_argument("--queries", type=int, default=400, help="scan points to describe (random subset)")
+    s.add_argument("--points", type=int, default=512, help="samples of the mesh")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True, help="PNG path")
+    s.add_argument("--matches", help="also write the matches: .npz with scan_points, mesh_points, match")
+    s.set_defaults(func=_match_scan)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
@@ -106,4 +142,120 @@ def _match(args) -> int:
     correspondence_png(a, pa, b, pb, match_b, args.out,
                        title=f"nearest in descriptor space ({describer.dim}-D, {args.points} samples)")
     print(json.dumps({"out": args.out, "points": args.points}))
+    return 0
+
+
+def _describe_with(kind: str, model: str):
+    """A ``describe(shape, faces, points, seed)`` for the segmenter's descriptor kind."""
+    from shapefam.descriptors.describe import load_describer
+    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+
+    describer = load_describer(model) if kind in ("learned", "both") else None
+
+    def describe(shape, faces, points, seed):
+        parts = []
+        if describer is not None:
+            parts.append(describer.describe(shape.mesh, points, faces, seed=seed))
+        if kind in ("hand-crafted", "both"):
+            parts.append(handcrafted_descriptors(shape, points))
+        return np.concatenate(parts, axis=1)
+
+    return describe
+
+
+def _segmenter(args) -> int:
+    from shapefam.datasets.collection_io import load_collection
+    from shapefam.descriptors.segment import DescriptorSegmenter, SegmenterConfig
+    from shapefam.errors import InputError
+    from shapefam.geometry.sampling import points_at, sample_faces
+
+    collection = load_collection(args.collection)
+    if not len(collection.shapes):
+        raise InputError("the collection holds no shapes", field=str(args.collection))
+    describe = _describe_with(args.descriptor, args.model)
+    rng = np.random.default_rng(args.seed)
+    descs, labels = [], []
+    for shape in progress(collection.shapes, desc="describing", unit="shape"):
+        faces, bary = sample_faces(shape.mesh, args.points, rng)
+        descs.append(describe(shape, faces, points_at(shape.mesh, faces, bary), args.seed))
+        labels.append(shape.labels[faces])
+    config = SegmenterConfig(rounds=args.rounds, smoothness=args.smoothness)
+    seg = DescriptorSegmenter(config, collection.label_names, descriptor=f"{args.descriptor}:{args.model}")
+    bar = progress(total=args.rounds, desc="JointBoost", unit="round")
+    seg.fit(descs, labels, progress=lambda r, total: bar.update(1))
+    bar.close()
+    seg.save(args.out)
+    print(json.dumps({"out": args.out, "shapes": len(descs), "labels": list(collection.label_names),
+                      "descriptor": seg.descriptor}))
+    return 0
+
+
+def _segment(args) -> int:
+    from shapefam.descriptors.segment import load_segmenter
+    from shapefam.errors import InputError
+    from shapefam.io import write_seg
+
+    seg = load_segmenter(args.segmenter)
+    kind, _, model = (seg.descriptor or "").partition(":")
+    if kind not in ("learned", "hand-crafted", "both"):
+        raise InputError(f"the segmenter does not say what described its points ({seg.descriptor!r})",
+                         path=args.segmenter, field="descriptor")
+    shape, faces, points = _samples(args.mesh, args.points, args.seed)
+    labels = seg.segment(shape.mesh, points, _describe_with(kind, model)(shape, faces, points, args.seed))
+    write_seg(args.out, labels)
+    if args.picture:
+        _labels_png(shape, labels, seg.label_names, args.picture)
+    counts = np.bincount(labels, minlength=seg.num_labels_)
+    names = seg.label_names or tuple(str(i) for i in range(seg.num_labels_))
+    print(json.dumps({"out": args.out, "faces": int(len(labels)),
+                      "faces_per_label": {n: int(c) for n, c in zip(names, counts)}}))
+    return 0
+
+
+def _labels_png(shape, labels, names, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from shapefam.datasets.families.gallery import PALETTE, draw_shape
+    from shapefam.shape import Shape
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.axis("off")
+    draw_shape(ax, Shape(mesh=shape.mesh, labels=np.asarray(labels), name=shape.name), title=shape.name)
+    present = np.unique(labels)
+    ax.legend(handles=[Patch(color=PALETTE[i % len(PALETTE)], label=names[i] if names else str(i)) for i in present],
+              loc="lower left", fontsize=7, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _match_scan(args) -> int:
+    from shapefam.descriptors.describe import load_describer
+    from shapefam.descriptors.plots import correspondence_png
+    from shapefam.descriptors.scans import describe_point_cloud
+    from shapefam.eval.correspondence import nearest_in_descriptor_space
+    from shapefam.io import read_point_cloud
+    from shapefam.io.atomic import atomic_open
+    from shapefam.shape import Shape
+
+    describer = load_describer(args.model)
+    cloud = read_point_cloud(args.scan)
+    rng = np.random.default_rng(args.seed)
+    q = np.sort(rng.choice(len(cloud.points), size=min(args.queries, len(cloud.points)), replace=False))
+    d_scan = describe_point_cloud(describer, cloud.points, cloud.normals, query=q, seed=args.seed)
+    shape, faces, points = _samples(args.mesh, args.points, args.seed)
+    d_mesh = describer.describe(shape.mesh, points, faces, seed=args.seed)
+    match = nearest_in_descriptor_space(d_mesh, d_scan)
+    correspondence_png(Shape(points=cloud.points, name=Path(args.scan).name), cloud.points[q], shape, points,
+                       match, args.out, title="each sample of the mesh takes the colour of its nearest scan point "
+                                              f"in descriptor space ({describer.dim}-D)")
+    if args.matches:
+        with atomic_open(args.matches, "wb") as fh:
+            np.savez(fh, scan_points=cloud.points[q], mesh_points=points, match=match)
+    print(json.dumps({"out": args.out, "scan_points": int(len(cloud.points)), "queries": int(len(q)),
+                      "mesh_samples": int(len(points))}))
     return 0
