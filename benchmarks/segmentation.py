@@ -49,28 +49,14 @@ def _descriptors(method, shapes, posed, describer):
 
 
 def _pictures(family, shapes, predictions, path, count=5):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from shapefam.datasets.families import make_shape
-    from shapefam.datasets.families.gallery import draw_shape
+    from shapefam.descriptors.plots import labelled_shapes_png
 
-    columns = ["truth"] + list(predictions)
-    fig, axes = plt.subplots(count, len(columns), figsize=(2.3 * len(columns), 2.3 * count), squeeze=False)
-    for row, s in enumerate(shapes[:count]):
-        unposed = make_shape(family, s.seed, name=s.name)  # same faces, drawn upright
-        for col, name in enumerate(columns):
-            ax = axes[row, col]
-            ax.axis("off")
-            labels = unposed.labels if name == "truth" else predictions[name][row]
-            draw_shape(ax, replace(unposed, labels=np.asarray(labels), feature_points=None),
-                       title=f"{s.name}\n{name}" if row == 0 else s.name)
-    fig.suptitle(f"{family}: face labels of held-out shapes (JointBoost + graph cuts)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    unposed = [make_shape(family, s.seed, name=s.name) for s in shapes[:count]]  # same faces, drawn upright
+    columns = {"truth": [replace(u, feature_points=None) for u in unposed]}
+    for name, labels in predictions.items():
+        columns[name] = [replace(u, labels=np.asarray(lab), feature_points=None) for u, lab in zip(unposed, labels)]
+    labelled_shapes_png(columns, path, title=f"{family}: face labels of held-out shapes (JointBoost + graph cuts)")
 
 
 def main(argv=None) -> int:

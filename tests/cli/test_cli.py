@@ -85,7 +85,7 @@ def test_demo_writes_a_page_with_sketch_suggestions_and_renders(tmp_path):
     assert main(["demo", "--out", str(out), "--size", "96"]) == 0
     page = (out / "index.html").read_text()
     for heading in ("Sketch → containers", "Sketch → jewelry", "Sketch → trees", "Line drawings",
-                    "Local views", "Learned point descriptors", "CRF deformation model"):
+                    "Local views", "Learned point descriptors", "Segmentation and scans", "CRF deformation model"):
         assert heading in page
     images = [p for p in out.rglob("*.png")]
     assert len(images) >= 9 + 13  # 9 sketch rows, 3 views x 4 kinds, local views

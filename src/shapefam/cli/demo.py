@@ -4,7 +4,9 @@ Part 1, sketch -> shape: the bundled example sketches go through the shipped ske
 each rule set; each sketch is shown beside its top-3 suggestions. Part 2, the foundations: the
 bundled example mesh rendered to shaded, depth, normal and line-drawing images, and the 36 local
 views of one surface point. Part 3, learned point descriptors: the shipped descriptor network
-matches the surface points of two generated chairs, each under its own random rotation. Part 4,
+matches the surface points of two generated chairs, each under its own random rotation; a
+labeller learned on a few labelled airplanes labels held-out ones, and a partial scan is
+matched on a complete airplane. Part 4,
 the CRF deformation model: part templates learned from one labelled exemplar per group segment
 and match a small generated collection of chairs. Part 5, the Beta Shape Machine: learned from
 those correspondences, it samples new chairs, assembled from the collection's parts.
@@ -50,6 +52,7 @@ def run(args):
     sections += render_part(shape, out / "render", args.size)
     note.append(f"Rendered mesh: {path.name}, {len(shape.mesh.faces)} faces.")
     sections += descriptor_part(out / "descriptors")
+    sections += segmentation_part(out / "segmentation")
     corr_sections, fitted = correspond_part(out / "correspond")
     sections += corr_sections
     sections += bsm_part(out / "bsm", *fitted)
@@ -141,6 +144,65 @@ def descriptor_part(out: Path, family: str = "chairs", seeds=(2000, 2001), point
                f"in the {describer.dim}-D learned descriptor space; both were described under random "
                "3D rotations and are drawn upright")
     return [("Learned point descriptors (thesis 3.1)", [(str(png), caption)])]
+
+
+def segmentation_part(out: Path, family: str = "airplanes", train=range(3000, 3006), test=(3020, 3023, 3024),
+                      points: int = 192) -> list:
+    """Thesis 3.1.6 in small: a labeller learned on a few labelled shapes, held-out meshes
+    labelled by it, and a partial scan matched on a complete shape."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from shapefam.datasets.families import make_shape
+    from shapefam.datasets.families.scan import partial_scan
+    from shapefam.descriptors.describe import load_describer, shipped_describers
+    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+    from shapefam.descriptors.plots import correspondence_png, labelled_shapes_png
+    from shapefam.descriptors.scans import describe_point_cloud
+    from shapefam.descriptors.segment import DescriptorSegmenter
+    from shapefam.eval.correspondence import nearest_in_descriptor_space
+    from shapefam.geometry.sampling import points_at, sample_faces
+
+    if family not in shipped_describers():
+        return []
+    describer = load_describer(family)
+
+    def described(seed):
+        posed = make_shape(family, seed, rotate="so3")
+        faces, bary = sample_faces(posed.mesh, points, np.random.default_rng(seed))
+        pts = points_at(posed.mesh, faces, bary)
+        both = np.concatenate([describer.describe(posed.mesh, pts, faces), handcrafted_descriptors(posed, pts)], 1)
+        return posed, faces, pts, both
+
+    train_data = [described(s) for s in train]
+    seg = DescriptorSegmenter(label_names=train_data[0][0].label_names).fit(
+        [d for *_, d in train_data], [p.labels[f] for p, f, _, _ in train_data])
+    truth, predicted = [], []
+    for seed in test:
+        posed, _, pts, d = described(seed)
+        upright = replace(make_shape(family, seed), feature_points=None)  # the same faces, drawn upright
+        truth.append(upright)
+        predicted.append(replace(upright, labels=seg.segment(posed.mesh, pts, d)))
+    out.mkdir(parents=True, exist_ok=True)
+    labels_png = out / f"{family}_labels.png"
+    labelled_shapes_png({"truth": truth, "predicted": predicted}, labels_png)
+    shape = make_shape(family, test[0])
+    scan = partial_scan(make_shape(family, test[1]), 1, resolution=128, depth_noise=0.002)
+    q = np.arange(0, len(scan.points), max(1, len(scan.points) // 200))
+    d_scan = describe_point_cloud(describer, scan.points, query=q)
+    faces, bary = sample_faces(shape.mesh, 400, np.random.default_rng(0))
+    pts = points_at(shape.mesh, faces, bary)
+    scan_png = out / f"{family}_scan_match.png"
+    correspondence_png(scan, scan.points[q], shape, pts,
+                       nearest_in_descriptor_space(describer.describe(shape.mesh, pts, faces), d_scan), scan_png)
+    return [("Segmentation and scans with the descriptors (thesis 3.1.6)", [
+        (str(labels_png), f"Face labels of held-out {family} by JointBoost on learned + hand-crafted point "
+                          f"descriptors and graph cuts, learned from {len(train)} labelled {family} (left: the "
+                          "generator's labels)"),
+        (str(scan_png), f"A noisy partial depth scan of one {family[:-1]} (points drawn as discs to be described) "
+                        f"and another complete {family[:-1]}: each sample of the complete one takes the colour of "
+                        "its nearest scan point in descriptor space")])]
 
 
 def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: int = 800) -> tuple[list, tuple]:

@@ -66,3 +66,31 @@ def correspondence_png(shape_a, points_a, shape_b, points_b, match_b, path, *, a
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
+
+
+def labelled_shapes_png(columns: dict, path, *, title: str | None = None, cell: float = 2.3, dpi=100) -> None:
+    """A grid of labelled meshes: one column per entry of ``columns`` (its name over the first
+    row, e.g. "truth", "learned"), one row per shape; each value is a list of Shapes whose
+    ``labels`` colour their faces (the same part, the same colour)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from shapefam.datasets.families.gallery import draw_shape
+
+    names = list(columns)
+    rows = max(len(v) for v in columns.values())
+    fig, axes = plt.subplots(rows, len(names), figsize=(cell * len(names), cell * rows), squeeze=False)
+    for col, name in enumerate(names):
+        for row in range(rows):
+            ax = axes[row, col]
+            ax.axis("off")
+            if row < len(columns[name]):
+                s = columns[name][row]
+                draw_shape(ax, s, title=f"{s.name}\n{name}" if row == 0 else s.name)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
