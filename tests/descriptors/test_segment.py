@@ -101,3 +101,22 @@ def test_bad_input_is_refused_with_the_field_named(tmp_path):
         load_segmenter(bad)
     with pytest.raises(InputError, match="readable"):
         load_segmenter(tmp_path / "missing.npz")
+
+
+def test_label_components_split_one_label_into_its_separate_pieces():
+    from shapefam.descriptors.segment import label_components
+
+    a = trimesh.creation.box(extents=(1, 1, 1))
+    b = trimesh.creation.box(extents=(1, 1, 1))
+    b.apply_translation((3, 0, 0))
+    c = trimesh.creation.box(extents=(1, 1, 1))
+    c.apply_translation((6, 0, 0))
+    mesh = trimesh.util.concatenate([a, b, c])
+    labels = np.r_[np.zeros(12, int), np.zeros(12, int), np.ones(12, int)]
+    seg = label_components(mesh, labels)
+    assert len(np.unique(seg)) == 3
+    assert len(np.unique(seg[:12])) == 1 and len(np.unique(seg[12:24])) == 1 and seg[0] != seg[12]
+    # one connected box with two labels: two pieces
+    box = trimesh.creation.box().subdivide()
+    two = (np.asarray(box.triangles_center)[:, 0] > 0).astype(int)
+    assert len(np.unique(label_components(box, two))) == 2

@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from shapefam.errors import InputError, check_array
 from shapefam.io.atomic import atomic_open
 
-__all__ = ["SegmenterConfig", "DescriptorSegmenter", "face_probabilities", "load_segmenter"]
+__all__ = ["SegmenterConfig", "DescriptorSegmenter", "face_probabilities", "label_components", "load_segmenter"]
 
 FILE_KIND = "descriptor-segmenter"
 
@@ -82,6 +82,21 @@ def face_probabilities(mesh, points, probabilities, *, neighbours: int = 3) -> n
     w = 1.0 / (dist / scale + 1e-3)  # the floor keeps a face on top of a sample finite
     w /= w.sum(axis=1, keepdims=True)
     return np.einsum("fk,fkl->fl", w, prob[nb])
+
+
+def label_components(mesh, labels) -> np.ndarray:
+    """(faces,) int segment ids: the connected pieces of equal label (faces joined across their
+    shared edges). A labelling names parts ("leg"); a segmentation, as people draw them in the
+    Princeton benchmark, cuts each leg out on its own."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    lab = check_array("labels", labels, shape=(len(mesh.faces),), dtype_kind="iu")
+    adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    same = adj[lab[adj[:, 0]] == lab[adj[:, 1]]]
+    n = len(lab)
+    graph = coo_matrix((np.ones(len(same)), (same[:, 0], same[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1].astype(np.int64)
 
 
 class DescriptorSegmenter:
