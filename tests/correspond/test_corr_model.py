@@ -97,6 +97,10 @@ def test_collection_model_uses_only_exemplar_labels_and_matches_points(chairs):
     again = CollectionModel(FAST, groups=groups).fit(scrambled, coll.label_names)
     for i in range(len(shapes)):
         np.testing.assert_array_equal(model.point_labels(i), again.point_labels(i))
+        prob = model.point_label_probabilities(i)
+        assert prob.shape == (len(samples[i].points), len(coll.label_names))
+        np.testing.assert_allclose(prob.sum(1), 1, atol=1e-6)
+        np.testing.assert_array_equal(np.argmax(prob, 1), model.point_labels(i))
     # a shape's own points map back near themselves; match_points returns points of the other shape
     q = samples[0].points[:20]
     back = model.match_points(0, 0, q)

@@ -44,8 +44,10 @@ def register(subparsers) -> None:
                    "(a model.pt or a shipped family name)")
     f.add_argument("--template-points", type=int, default=2000, help="points on all part templates of a group")
     f.add_argument("--iterations", type=int, default=8, help="outer iterations at most (thesis: 5-10)")
-    f.add_argument("--labels", default="posterior", choices=("posterior", "nearest"),
-                   help="sample labels: most probable Q(S) (the thesis's) or the nearest deformed template point")
+    f.add_argument("--labels", default="graphcut", choices=("graphcut", "posterior", "nearest"),
+                   help="face labels: Q(S) smoothed by graph cuts (the thesis's), or the faces' vote among "
+                        "their nearest samples labelled by the most probable Q(S) or by the nearest deformed "
+                        "template point")
     f.add_argument("--seed", type=int, default=0)
     f.set_defaults(func=_fit)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
@@ -107,7 +109,7 @@ def _fit(args) -> int:
     from shapefam.correspond.collection import CollectionModel
     from shapefam.correspond.model import DeformationConfig
     from shapefam.correspond.plots import segmentation_png, matches_png
-    from shapefam.correspond.transfer import collection_predictor, face_labels
+    from shapefam.correspond.transfer import collection_predictor, face_labels, graphcut_face_labels
     from shapefam.datasets.collection_io import load_collection
     from shapefam.io.atomic import atomic_open
 
@@ -134,8 +136,11 @@ def _fit(args) -> int:
     labelled = []
     report = {"shapes": len(coll), "groups": int(model.clustering_.n_clusters), "labelling": {}}
     for i, shape in enumerate(coll):
-        lab = face_labels(shape.mesh, samples[i].points, model.point_labels(i, args.labels),
-                          num_labels=len(coll.label_names))
+        if args.labels == "graphcut":
+            lab = graphcut_face_labels(shape.mesh, samples[i].points, model.point_label_probabilities(i))
+        else:
+            lab = face_labels(shape.mesh, samples[i].points, model.point_labels(i, args.labels),
+                              num_labels=len(coll.label_names))
         with atomic_open(run / "labels" / f"{shape.name}.npy", "wb") as fh:
             np.save(fh, lab)
         labelled.append(replace(shape, labels=lab))

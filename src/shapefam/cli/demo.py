@@ -210,7 +210,7 @@ def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: 
     returns ``(collection, samples, model, face labels)`` for the BSM part."""
     from dataclasses import replace
 
-    from shapefam.correspond import CollectionModel, DeformationConfig, face_labels, sample_shape
+    from shapefam.correspond import CollectionModel, DeformationConfig, graphcut_face_labels, sample_shape
     from shapefam.correspond.plots import matches_png, segmentation_png
     from shapefam.datasets.families import make_collection
 
@@ -218,8 +218,8 @@ def correspond_part(out: Path, family: str = "chairs", shapes: int = 8, points: 
     samples = [sample_shape(s, points=points, seed=i) for i, s in enumerate(coll)]
     model = CollectionModel(DeformationConfig(template_points=600, outer_iterations=4)).fit(samples, coll.label_names)
     exemplars = set(model.clustering_.exemplars.tolist())
-    labelled = [replace(s, labels=face_labels(s.mesh, samples[i].points, model.point_labels(i),
-                                              num_labels=len(coll.label_names))) for i, s in enumerate(coll)]
+    labelled = [replace(s, labels=graphcut_face_labels(s.mesh, samples[i].points, model.point_label_probabilities(i)))
+                for i, s in enumerate(coll)]
     out.mkdir(parents=True, exist_ok=True)
     seg = segmentation_png(labelled, model.clustering_.labels, exemplars, out / "segmentation.png")
     groups = model.clustering_.labels

@@ -224,6 +224,10 @@ class CollectionModel:
         g = self._shape_group[i]
         return self.group_models_[g].states_[self._index_in_group[i]]
 
+    def point_label_probabilities(self, i: int) -> np.ndarray:
+        """(p, L) float: Q(S), the probability of each part label for each sample of shape ``i``."""
+        return np.array(self.state(i).seg, dtype=np.float64)
+
     def point_labels(self, i: int, method: str = "posterior") -> np.ndarray:
         """(p,) int: a part label for each sample of shape ``i``: the most probable under Q(S)
         (``"posterior"``, the thesis's), or the label of the nearest deformed template point

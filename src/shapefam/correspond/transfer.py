@@ -11,6 +11,10 @@ from shapefam.errors import InputError
 from shapefam.shape import Shape
 
 DEFAULT_VOTES = 5
+# Chosen on other collections than the benchmark's (make_collection(F, 12, seed=1), automatic
+# groups): the labelling of chairs / airplanes went from 92.4 / 91.6 % (the vote) to 97.0 / 96.4 %
+# at 8 and 97.3 / 97.4 % at 16, and 32 or 64 added at most 0.15 points.
+DEFAULT_SMOOTHNESS = 16.0
 
 
 def face_labels(mesh, sample_points: np.ndarray, sample_labels: np.ndarray, *, votes: int = DEFAULT_VOTES,
@@ -18,8 +22,8 @@ def face_labels(mesh, sample_points: np.ndarray, sample_labels: np.ndarray, *, v
     """(f,) int: each face takes the majority label of the ``votes`` samples nearest its centroid
     (ties: the nearer samples win, as they are counted with weight 1 + 1e-6 * rank).
 
-    The thesis transfers point labels to faces with graph cuts (as Kim et al.); this plain vote is
-    what the labelling accuracies in docs/correspond.md use.
+    The thesis transfers point labels to faces with graph cuts (as Kim et al.), which
+    :func:`graphcut_face_labels` does; this plain vote is the simpler reading beside it.
     """
     pts = np.asarray(sample_points, dtype=np.float64)
     lab = np.asarray(sample_labels)
@@ -34,6 +38,19 @@ def face_labels(mesh, sample_points: np.ndarray, sample_labels: np.ndarray, *, v
     tally = np.zeros((len(mesh.faces), num_l))
     np.add.at(tally, (np.repeat(np.arange(len(mesh.faces)), k), lab[nb].ravel()), np.tile(weight, len(mesh.faces)))
     return np.argmax(tally, axis=1)
+
+
+def graphcut_face_labels(mesh, sample_points: np.ndarray, sample_probabilities: np.ndarray, *,
+                         smoothness: float = DEFAULT_SMOOTHNESS, neighbours: int = 3) -> np.ndarray:
+    """(f,) int: face labels from per-sample label probabilities (e.g. the CRF's Q(S)) by graph
+    cuts, as the thesis transfers its point labels to faces (after Kim et al.): each face takes
+    the probabilities of its nearest samples (:func:`shapefam.descriptors.segment.face_probabilities`),
+    then :func:`shapefam.geometry.graphcut.graphcut_faces` smooths them along the surface."""
+    from shapefam.descriptors.segment import face_probabilities
+    from shapefam.geometry.graphcut import graphcut_faces
+
+    probs = face_probabilities(mesh, sample_points, sample_probabilities, neighbours=neighbours)
+    return graphcut_faces(mesh, probs, smoothness=smoothness)
 
 
 def collection_predictor(model, shapes: Sequence[Shape]):
