@@ -76,6 +76,7 @@ def main(argv=None) -> int:
     ap.add_argument("--meshes", type=int, help="first N meshes of the category (default: all 20)")
     ap.add_argument("--points", type=int, default=256)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--save", help="also write the learned-descriptor segmenter here (the shipped one is made so)")
     ap.add_argument("--name")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -107,9 +108,13 @@ def main(argv=None) -> int:
     segmenters = {}
     for kind in kinds:
         descs = [_describe(kind, describer, p, s.points, s.faces, s.views) for s, p in zip(train, posed)]
-        segmenters[kind] = DescriptorSegmenter(label_names=posed[0].label_names).fit(
+        segmenters[kind] = DescriptorSegmenter(label_names=posed[0].label_names,
+                                               descriptor=f"{'both' if '+' in kind else kind}:{args.family}").fit(
             descs, [s.labels for s in train])
     log.info("segmenters trained on %d generated %s", len(train), args.family)
+    if args.save:
+        Path(args.save).parent.mkdir(parents=True, exist_ok=True)
+        segmenters["learned"].save(args.save)
 
     ds = psb(args.data, cache_size=2)
     category = CATEGORY[args.family]

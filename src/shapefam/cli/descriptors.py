@@ -63,9 +63,9 @@ def register(subparsers) -> None:
     t = sub.add_parser("segmenter", help="train a mesh labeller (JointBoost + graph cuts) on a labelled collection")
     t.add_argument("collection", help="a collection folder (shapefam collection make) whose meshes carry labels")
     t.add_argument("--model", default="chairs", help="descriptor network file, or a shipped family name")
-    t.add_argument("--descriptor", default="both", choices=("learned", "hand-crafted", "both"),
-                   help="what describes the points; both labelled held-out chairs and airplanes best "
-                        "(benchmarks/segmentation.py)")
+    t.add_argument("--descriptor", default="learned", choices=("learned", "hand-crafted", "both"),
+                   help="what describes the points: learned segmented real meshes (the PSB) best, both "
+                        "labelled held-out generated shapes best (docs/descriptors.md)")
     t.add_argument("--points", type=int, default=256, help="surface samples per training shape (thesis: 256)")
     t.add_argument("--rounds", type=int, default=300, help="JointBoost rounds")
     t.add_argument("--smoothness", type=float, default=8.0, help="graph-cut smoothness")
@@ -75,7 +75,8 @@ def register(subparsers) -> None:
 
     g = sub.add_parser("segment", help="label the faces of a mesh with a trained segmenter")
     g.add_argument("mesh")
-    g.add_argument("--segmenter", required=True, help="file written by 'shapefam descriptors segmenter'")
+    g.add_argument("--segmenter", required=True,
+                   help="file written by 'shapefam descriptors segmenter', or a shipped family name (chairs, airplanes)")
     g.add_argument("--points", type=int, default=256, help="surface samples to describe")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", required=True, help=".seg file: one label per face")

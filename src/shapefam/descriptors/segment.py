@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -23,9 +24,11 @@ from scipy.spatial import cKDTree
 from shapefam.errors import InputError, check_array
 from shapefam.io.atomic import atomic_open
 
-__all__ = ["SegmenterConfig", "DescriptorSegmenter", "face_probabilities", "label_components", "load_segmenter"]
+__all__ = ["SegmenterConfig", "DescriptorSegmenter", "face_probabilities", "label_components", "load_segmenter",
+           "shipped_segmenters"]
 
 FILE_KIND = "descriptor-segmenter"
+SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "models" / "segmenters"
 
 
 @dataclass(frozen=True)
@@ -198,9 +201,21 @@ class DescriptorSegmenter:
             np.savez(fh, meta=np.array(json.dumps(meta)), **state)
 
 
+def shipped_segmenters() -> dict[str, Path]:
+    """Family name -> the segmenter shipped for it (``data/models/segmenters/<family>/segmenter.npz``)."""
+    if not SHIPPED_DIR.is_dir():
+        return {}
+    return {p.parent.name: p for p in sorted(SHIPPED_DIR.glob("*/segmenter.npz"))}
+
+
 def load_segmenter(path) -> DescriptorSegmenter:
-    """Read a file written by :meth:`DescriptorSegmenter.save`."""
+    """Read a file written by :meth:`DescriptorSegmenter.save`, or a family name whose segmenter
+    ships with the library (:func:`shipped_segmenters`)."""
     from shapefam.descriptors.jointboost import JointBoost
+
+    shipped = shipped_segmenters()
+    if isinstance(path, str) and path in shipped:
+        path = shipped[path]
 
     try:
         with np.load(path, allow_pickle=False) as z:
