@@ -111,8 +111,9 @@ class DescriptorSegmenter:
     label_names : sequence of str, optional
         Names of labels ``0 .. L-1`` (kept in the saved file).
     descriptor : str, optional
-        What made the training descriptors (a network file or shipped family name), kept in the
-        saved file so a user describes new shapes the same way.
+        What made the training descriptors, kept in the saved file so new shapes are described
+        the same way; the command line writes ``"<kind>:<model>"`` (kind ``learned``,
+        ``hand-crafted`` or ``both``; model a network file or a shipped family name).
     """
 
     def __init__(self, config: SegmenterConfig = SegmenterConfig(), label_names: Sequence[str] | None = None,
