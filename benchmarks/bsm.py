@@ -40,6 +40,7 @@ import json
 import logging
 import os
 import platform
+import shlex
 import sys
 import time
 from dataclasses import asdict
@@ -54,7 +55,7 @@ from shapefam.bsm.synthesis import assemble_samples, centred_meshes
 from shapefam.correspond.collection import CollectionModel
 from shapefam.correspond.model import DeformationConfig
 from shapefam.correspond.samples import sample_shape
-from shapefam.correspond.transfer import face_labels
+from shapefam.correspond.transfer import face_labels, graphcut_face_labels
 from shapefam.datasets.families.generate import make_collection
 from shapefam.eval.generative import generative_metrics
 from shapefam.geometry.sampling import points_at, sample_faces
@@ -83,10 +84,12 @@ def d2_histogram(mesh, seed: int, bins: int = 64, pairs: int = 20000) -> np.ndar
     return h / h.sum()
 
 
-def crf_data(family: str, n: int, seed: int, points: int, cache: Path):
-    """The training collection, its CRF-corresponded points and predicted face labels (cached)."""
+def crf_data(family: str, n: int, seed: int, points: int, cache: Path, labels_kind: str = "vote"):
+    """The training collection, its CRF-corresponded points and predicted face labels (cached):
+    ``labels_kind`` "vote" (each face's 5 nearest samples) or "graphcut" (Q(S) by graph cuts,
+    what ``shapefam correspond fit`` writes; cached apart, with its own CRF fit)."""
     coll = make_collection(family, n, seed)
-    key = cache / f"{family}_{n}_{seed}_{points}"
+    key = cache / f"{family}_{n}_{seed}_{points}{'' if labels_kind == 'vote' else '_' + labels_kind}"
     if (key / "corresponded.npz").exists():
         data = CorrespondedShapes.load(key / "corresponded.npz")
         labels = [np.load(key / f"labels_{i}.npy") for i in range(n)]
@@ -97,8 +100,12 @@ def crf_data(family: str, n: int, seed: int, points: int, cache: Path):
     samples = [sample_shape(s, points=points, seed=seed * 100003 + i) for i, s in enumerate(coll)]
     model = CollectionModel(DeformationConfig(template_points=points), seed=seed).fit(samples, coll.label_names)
     data = from_collection(model, samples, [s.name for s in coll])
-    labels = [face_labels(s.mesh, samples[i].points, model.point_labels(i), num_labels=len(coll.label_names))
-              for i, s in enumerate(coll)]
+    if labels_kind == "vote":
+        labels = [face_labels(s.mesh, samples[i].points, model.point_labels(i), num_labels=len(coll.label_names))
+                  for i, s in enumerate(coll)]
+    else:
+        labels = [graphcut_face_labels(s.mesh, samples[i].points, model.point_label_probabilities(i))
+                  for i, s in enumerate(coll)]
     info = {"crf_seconds": time.perf_counter() - t0, "groups": int(model.clustering_.n_clusters)}
     for i, lab in enumerate(labels):
         np.save(key / f"labels_{i}.npy", lab)
@@ -120,8 +127,9 @@ def classification(desc: np.ndarray, fine: np.ndarray, per_class: int, seed: int
     return float(np.mean(accs))
 
 
-def run_family(family: str, n: int, seed: int, points: int, per_class: int, cache: Path, configs: dict) -> dict:
-    coll, data, labels, info = crf_data(family, n, seed, points, cache)
+def run_family(family: str, n: int, seed: int, points: int, per_class: int, cache: Path, configs: dict,
+               labels_kind: str = "vote") -> dict:
+    coll, data, labels, info = crf_data(family, n, seed, points, cache, labels_kind)
     log.info("%s: %d shapes, %d points, CRF %.0f s", family, len(data), data.points.shape[1], info["crf_seconds"])
     ref = make_collection(family, n, seed, first=n)
     ref_clouds = [surface_cloud(s.mesh, 1000 + i) for i, s in enumerate(ref)]
@@ -200,7 +208,9 @@ def markdown(result: dict) -> str:
     lines = ["# Beta Shape Machine (thesis 3.3) on generated families", "",
              f"{result['date']}, {result['machine']}. {s['shapes']} training and {s['shapes']} held-out shapes "
              f"per family (seed {s['seed']}), {s['points']} CRF samples per shape; OMP_NUM_THREADS={s['omp_threads']}.",
-             "Command: `OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bsm.py` (see its docstring).", "",
+             f"Command: `OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bsm.py{result.get('arguments', '')}` "
+             f"(see its docstring). Face labels of the training shapes (the parts are cut by them): "
+             f"{s.get('labels', 'vote')}.", "",
              "## Synthesis against held-out shapes (Chamfer; MMD lower, COV higher, 1-NNA nearer 50 % better)", "",
              "| family | model | MMD-CD | COV-CD | 1-NNA-CD | assembly s/shape |", "|---|---|---|---|---|---|"]
     for fam, r in result["families"].items():
@@ -237,6 +247,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default="", help="one BSMConfig instead of VARIANTS, as JSON, e.g. '{\"layers\": 2}'")
     ap.add_argument("--out", default=str(RESULTS))
     ap.add_argument("--name", default="bsm", help="result file name (NAME.json, NAME.md, NAME_<family>.png)")
+    ap.add_argument("--labels", default="vote", choices=("vote", "graphcut"),
+                    help="the training shapes' face labels the parts are cut by (see crf_data)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s", stream=sys.stderr)
     logging.getLogger("shapefam.correspond.model").setLevel(logging.WARNING)
@@ -247,12 +259,13 @@ def main(argv=None) -> int:
         configs = {"custom": BSMConfig(**json.loads(args.config))}
     fams = [f.strip() for f in args.families.split(",") if f.strip()]
     result = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+              "arguments": "".join(" " + shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])),
               "machine": f"{platform.machine()} {platform.python_implementation()} {platform.python_version()}",
-              "settings": {"shapes": args.shapes, "seed": args.seed, "points": args.points, "configs": {k: asdict(c) for k, c in configs.items()},
+              "settings": {"shapes": args.shapes, "seed": args.seed, "points": args.points, "labels": args.labels, "configs": {k: asdict(c) for k, c in configs.items()},
                            "omp_threads": os.environ.get("OMP_NUM_THREADS", "unset")},
               "families": {}}
     for fam in fams:
-        r = run_family(fam, args.shapes, args.seed, args.points, args.per_class, Path(args.cache), configs)
+        r = run_family(fam, args.shapes, args.seed, args.points, args.per_class, Path(args.cache), configs, args.labels)
         gallery_png(r.pop("_gallery"), out / f"{args.name}_{fam}.png", f"{fam}: BSM samples assembled from parts")
         result["families"][fam] = r
     (out / f"{args.name}.json").write_text(json.dumps(result, indent=1, default=float))
