@@ -51,7 +51,7 @@ from shapefam.correspond.align import affine_icp, apply_affine
 from shapefam.correspond.collection import CollectionModel
 from shapefam.correspond.model import DeformationConfig
 from shapefam.correspond.samples import sample_shape
-from shapefam.correspond.transfer import collection_predictor, face_labels
+from shapefam.correspond.transfer import collection_predictor, face_labels, graphcut_face_labels
 from shapefam.eval.baselines import bbox_nearest_predictor
 from shapefam.eval.correspondence import collection_correspondence_errors
 from shapefam.eval.labeling import shape_labeling_accuracy
@@ -77,16 +77,21 @@ def crf_method(coll, samples, config, groups, part_counts=None):
     nearest = {i: face_labels(s.mesh, samples[i].points, model.point_labels(i, "nearest"),
                               num_labels=len(coll.label_names))
                for i, s in enumerate(coll) if i not in ex}
+    cut = {i: graphcut_face_labels(s.mesh, samples[i].points, model.point_label_probabilities(i))
+           for i, s in enumerate(coll) if i not in ex}
     errs = collection_correspondence_errors(coll, collection_predictor(model, list(coll)))
     groups = model.clustering_.labels.tolist()
     return {"groups": groups, "exemplars": sorted(ex), "fit_seconds": fit_s,
-            "labels": labels, "nearest_labels": nearest, "errors": errs.errors,
-            "init_labels": affine_init_labels(coll, samples, groups, dict(enumerate(model.clustering_.exemplars)))}
+            "labels": labels, "nearest_labels": nearest, "graphcut_labels": cut, "errors": errs.errors,
+            "init_labels": affine_init_labels(coll, samples, groups, dict(enumerate(model.clustering_.exemplars))),
+            "init_graphcut_labels": affine_init_labels(coll, samples, groups,
+                                                       dict(enumerate(model.clustering_.exemplars)), graph_cuts=True)}
 
 
-def affine_init_labels(coll, samples, groups, exemplars) -> dict:
+def affine_init_labels(coll, samples, groups, exemplars, *, graph_cuts: bool = False) -> dict:
     """Face labels of every non-exemplar from its group exemplar's nearest sample after the affine
-    alignment (the CRF's start); ``exemplars`` maps group -> exemplar."""
+    alignment (the CRF's start); ``exemplars`` maps group -> exemplar. ``graph_cuts``: the
+    samples' labels (as certain probabilities) go through the same graph cuts as the CRF's Q(S)."""
     labels = {}
     for i, s in enumerate(coll):
         if i in set(int(e) for e in exemplars.values()):
@@ -94,7 +99,12 @@ def affine_init_labels(coll, samples, groups, exemplars) -> dict:
         e = int(exemplars[groups[i]])
         a, b = affine_icp(samples[e].points, samples[i].points)
         _, nk = cKDTree(apply_affine(samples[e].points, a, b)).query(samples[i].points)
-        labels[i] = face_labels(s.mesh, samples[i].points, samples[e].labels[nk], num_labels=len(coll.label_names))
+        if graph_cuts:
+            onehot = np.eye(len(coll.label_names))[samples[e].labels[nk]]
+            labels[i] = graphcut_face_labels(s.mesh, samples[i].points, onehot)
+        else:
+            labels[i] = face_labels(s.mesh, samples[i].points, samples[e].labels[nk],
+                                    num_labels=len(coll.label_names))
     return labels
 
 
@@ -157,7 +167,9 @@ def run_family(fam, n, seed, points, ablations, with_registration, descriptors):
         out[name] = {"correspondence": correspondence_summary(r["errors"]),
                      "labelling": labelling_summary(coll, r["labels"]),
                      "labelling_nearest": labelling_summary(coll, r["nearest_labels"]),
+                     "labelling_graphcut": labelling_summary(coll, r["graphcut_labels"]),
                      "labelling_init": labelling_summary(coll, r["init_labels"]),
+                     "labelling_init_graphcut": labelling_summary(coll, r["init_graphcut_labels"]),
                      "groups": r["groups"], "exemplars": r["exemplars"],
                      "seconds": time.perf_counter() - t0}
         log.info("%s / %s: @0.05 %.3f, labels %.3f, groups %s, %.0f s", fam, name,
@@ -195,11 +207,14 @@ def markdown(result: dict) -> str:
              "Labelling: area-weighted fraction of faces of the non-exemplar shapes with the true label "
              "(faces vote among their 5 nearest samples), samples labelled by the most probable Q(S) or by "
              "the nearest deformed template point ('affine init': nearest exemplar sample after the affine); "
+             "'Q(S), graph cuts': Q(S) carried to the faces and smoothed by graph cuts (as the thesis, "
+             "shapefam.correspond.transfer.graphcut_face_labels; 'its start, graph cuts': the start's sample labels "
+             "through the same graph cuts); "
              "'its start' labels the same shapes from the same exemplars by the affine start alone. Only the exemplars' labels are given to the CRF "
              "methods and to 'affine init'; 'registration, all labels' is given every shape's labels. "
              f"Seconds: the whole method on one family (OMP_NUM_THREADS={s['omp_threads']}).", "",
-             "| family | method | corr. mean | @0.05 | @0.1 | labelling Q(S) | labelling nearest | its start | groups | s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| family | method | corr. mean | @0.05 | @0.1 | labelling Q(S) | labelling nearest | Q(S), graph cuts | its start | its start, graph cuts | groups | s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for fam, rows in result["families"].items():
         for name, r in rows.items():
             if name.startswith("_"):
@@ -207,7 +222,7 @@ def markdown(result: dict) -> str:
             c = r["correspondence"]
             lab = r.get("labelling")
             lab_s = f"{100 * lab['mean']:.1f} %" if lab else ""
-            for key in ("labelling_nearest", "labelling_init"):
+            for key in ("labelling_nearest", "labelling_graphcut", "labelling_init", "labelling_init_graphcut"):
                 extra = r.get(key)
                 lab_s += f" | {100 * extra['mean']:.1f} %" if extra else " | "
             grp = f"{len(set(r['groups']))}" if "groups" in r else ""
