@@ -34,11 +34,11 @@ from datetime import date
 from pathlib import Path
 
 import numpy as np
+from heldout_views import held_out_views
 
 log = logging.getLogger("scans")
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-CACHE = ROOT / "out" / "bench_cache"
 THRESHOLDS = (0.05, 0.1, 0.2)
 
 
@@ -78,21 +78,12 @@ def main(argv=None) -> int:
     from shapefam.descriptors.describe import load_describer
     from shapefam.descriptors.handcrafted import handcrafted_describer, handcrafted_descriptors
     from shapefam.descriptors.scans import describe_point_cloud, estimate_normals
-    from shapefam.descriptors.views import ViewSetConfig, build_view_set, load_view_set
     from shapefam.eval.correspondence import nearest_in_descriptor_space
 
     torch.set_num_threads(args.threads)
     describer = load_describer(args.model or args.family)
-    v = describer.views
-    config = ViewSetConfig(args.family, points=256, image_size=int(v["image_size"]),
-                           num_directions=int(v["num_directions"]), k=int(v["k"]),
-                           distances=tuple(v["distances"]), up=v.get("up", "world"))
-    seeds = list(range(args.first, args.first + args.shapes))
-    # the same cache as benchmarks/segmentation.py: the complete shapes' views
-    folder = CACHE / f"seg_{args.family}_{args.first}_{config.image_size}{config.up[0]}"
-    build_view_set(folder, config, seeds)
-    _, shapes = load_view_set(folder, seeds)
-    posed = [make_shape(args.family, s.seed, rotate=config.rotate, name=s.name) for s in shapes]
+    _, shapes, posed = held_out_views(describer, args.family, args.first, args.shapes)
+    seeds = [s.seed for s in shapes]
     symmetry = np.asarray(FAMILIES[args.family].feature_symmetry)
     hand = handcrafted_describer()
 

@@ -27,11 +27,11 @@ from datetime import date
 from pathlib import Path
 
 import numpy as np
+from heldout_views import held_out_views
 
 log = logging.getLogger("segmentation")
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-CACHE = ROOT / "out" / "bench_cache"
 
 
 def _descriptors(method, shapes, posed, describer):
@@ -75,25 +75,16 @@ def main(argv=None) -> int:
 
     import torch
 
-    from shapefam.datasets.families import make_shape
     from shapefam.descriptors.describe import load_describer
     from shapefam.descriptors.segment import DescriptorSegmenter, SegmenterConfig
-    from shapefam.descriptors.views import ViewSetConfig, build_view_set, load_view_set
     from shapefam.eval.labeling import labeling_accuracy
 
     torch.set_num_threads(args.threads)
     describer = load_describer(args.model or args.family)
-    v = describer.views
-    config = ViewSetConfig(args.family, points=256, image_size=int(v["image_size"]),
-                           num_directions=int(v["num_directions"]), k=int(v["k"]),
-                           distances=tuple(v["distances"]), up=v.get("up", "world"))
-    seeds = list(range(args.first, args.first + args.shapes))
-    folder = CACHE / f"seg_{args.family}_{args.first}_{config.image_size}{config.up[0]}"
     t0 = time.perf_counter()
-    build_view_set(folder, config, seeds)
-    _, shapes = load_view_set(folder, seeds)
+    config, shapes, posed = held_out_views(describer, args.family, args.first, args.shapes)
+    seeds = [s.seed for s in shapes]
     log.info("views of %d shapes ready (%.0f s)", len(shapes), time.perf_counter() - t0)
-    posed = [make_shape(args.family, s.seed, rotate=config.rotate, name=s.name) for s in shapes]
     half = len(shapes) // 2
     names = posed[0].label_names
 

@@ -27,11 +27,11 @@ from datetime import date
 from pathlib import Path
 
 import numpy as np
+from heldout_views import held_out_views
 
 log = logging.getLogger("segmentation_psb")
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-CACHE = ROOT / "out" / "bench_cache"
 CATEGORY = {"airplanes": "Airplane", "chairs": "Chair"}
 SCORES = ("cut_discrepancy", "hamming", "rand_index", "gce", "lce")
 HEAD = ("CD", "HD", "1-RI", "GCE", "LCE")
@@ -84,10 +84,8 @@ def main(argv=None) -> int:
     import torch
 
     from shapefam.datasets import psb
-    from shapefam.datasets.families import make_shape
     from shapefam.descriptors.describe import load_describer
     from shapefam.descriptors.segment import DescriptorSegmenter, label_components
-    from shapefam.descriptors.views import ViewSetConfig, build_view_set, load_view_set
     from shapefam.eval.segmentation import (SegmentationScorer, aggregate_psb_scores, every_face_segmentation,
                                             single_segment)
     from shapefam.geometry.sampling import points_at, sample_faces
@@ -95,15 +93,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(args.threads)
     describer = load_describer(args.family)
-    v = describer.views
-    config = ViewSetConfig(args.family, points=256, image_size=int(v["image_size"]),
-                           num_directions=int(v["num_directions"]), k=int(v["k"]),
-                           distances=tuple(v["distances"]), up=v.get("up", "world"))
-    seeds = list(range(3000, 3040))
-    folder = CACHE / f"seg_{args.family}_3000_{config.image_size}{config.up[0]}"  # benchmarks/segmentation.py's
-    build_view_set(folder, config, seeds)
-    _, train = load_view_set(folder, seeds)
-    posed = [make_shape(args.family, s.seed, rotate=config.rotate, name=s.name) for s in train]
+    _, train, posed = held_out_views(describer, args.family, 3000, 40)  # benchmarks/segmentation.py's shapes
     kinds = ("learned", "hand-crafted", "learned + hand-crafted")
     segmenters = {}
     for kind in kinds:
