@@ -73,11 +73,22 @@ def test_matrix_matches_pairs_and_reports_progress(l_cloud, table_cloud):
         return iterable
 
     D = dissimilarity_matrix(sets, progress=progress)
-    assert seen["total"] == 3
+    assert seen["total"] == 2  # rows: shape 0 against 1 and 2, shape 1 against 2
     assert D.shape == (3, 3) and D.dtype == np.float64
     np.testing.assert_array_equal(D, D.T)
     np.testing.assert_array_equal(np.diag(D), 0)
     assert D[0, 1] == pytest.approx(deformation_dissimilarity(l_cloud, table_cloud), rel=1e-12)
+
+
+def test_matrix_from_worker_processes_equals_the_serial_one(l_cloud, table_cloud):
+    from shapefam.correspond.clustering import MIN_SHAPES_FOR_WORKERS
+
+    rng = np.random.default_rng(3)
+    sets = [c[:150] * rng.uniform(0.5, 2.0) + rng.normal(0, 0.01, (150, 3))
+            for c in [l_cloud, table_cloud] * (MIN_SHAPES_FOR_WORKERS // 2)]
+    np.testing.assert_array_equal(dissimilarity_matrix(sets, workers=2), dissimilarity_matrix(sets))
+    with pytest.raises(InputError, match="workers"):
+        dissimilarity_matrix(sets, workers=0)
 
 
 def test_bad_point_sets_raise(l_cloud):

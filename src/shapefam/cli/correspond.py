@@ -49,6 +49,8 @@ def register(subparsers) -> None:
                         "their nearest samples labelled by the most probable Q(S) or by the nearest deformed "
                         "template point")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--workers", type=int, default=2,
+                   help="processes for the shape-to-shape dissimilarities (used from 24 shapes on)")
     f.set_defaults(func=_fit)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -129,7 +131,8 @@ def _fit(args) -> int:
         names = sorted(set(fine))
         groups = [names.index(f) for f in fine]
     config = DeformationConfig(template_points=args.template_points, outer_iterations=args.iterations)
-    model = CollectionModel(config, groups=groups, seed=args.seed).fit(samples, coll.label_names, progress=progress)
+    model = CollectionModel(config, groups=groups, seed=args.seed, workers=args.workers).fit(
+        samples, coll.label_names, progress=progress)
     ex = set(model.clustering_.exemplars.tolist())
 
     (run / "labels").mkdir(exist_ok=True)

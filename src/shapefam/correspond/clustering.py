@@ -32,6 +32,10 @@ log = logging.getLogger(__name__)
 __all__ = ["Clustering", "deformation_dissimilarity", "dissimilarity_matrix", "cluster_shapes"]
 
 _SYMMETRY_TOL = 1e-9
+# Around this many shapes two workers start to pay for their start (benchmarks/dissimilarity.py,
+# 1000 points a shape: 12 shapes 3.5 s in one process against 4.5 s, 24 shapes 11.4 against
+# 8.2 s, 40 shapes 38.4 against 20.5 s).
+MIN_SHAPES_FOR_WORKERS = 24
 
 
 @dataclass(frozen=True)
@@ -98,7 +102,7 @@ def deformation_dissimilarity(points_a: np.ndarray, points_b: np.ndarray, *, ite
                   + _directed(b, a, cKDTree(a), da, int(iterations)))
 
 
-def dissimilarity_matrix(point_sets, *, iterations: int = 20, progress=None) -> np.ndarray:
+def dissimilarity_matrix(point_sets, *, iterations: int = 20, progress=None, workers: int = 1) -> np.ndarray:
     """All pairwise :func:`deformation_dissimilarity` values of a collection.
 
     Parameters
@@ -108,8 +112,13 @@ def dissimilarity_matrix(point_sets, *, iterations: int = 20, progress=None) -> 
     iterations : int, optional
         Affine ICP iterations per direction.
     progress : callable, optional
-        Wraps the iterable of shape pairs, called as ``progress(iterable, total=count)``
+        Wraps the iterable of shape rows, called as ``progress(iterable, total=count)``
         (e.g. ``tqdm.tqdm``).
+    workers : int, optional
+        Processes computing the rows (the matrix is quadratic in the shapes: 160 shapes are
+        12 720 pairs), used from :data:`MIN_SHAPES_FOR_WORKERS` shapes on. Each worker receives
+        the clouds once; the values do not depend on it. Workers are spawned, so a script that
+        asks for them needs the ``if __name__ == "__main__":`` guard.
 
     Returns
     -------
@@ -126,19 +135,54 @@ def dissimilarity_matrix(point_sets, *, iterations: int = 20, progress=None) -> 
     if not sets:
         raise InputError("needs at least one point set", field="point_sets")
     _check_settings(iterations, 0.0, "bbox")
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise InputError(f"must be a positive integer, got {workers!r}", field="workers")
     clouds = [_check_cloud(f"point_sets[{i}]", p) for i, p in enumerate(sets)]
-    diags = [_diagonal(f"point_sets[{i}]", p) for i, p in enumerate(clouds)]
-    trees = [cKDTree(p) for p in clouds]
+    for i, p in enumerate(clouds):
+        _diagonal(f"point_sets[{i}]", p)
     n = len(clouds)
-    pairs = itertools.combinations(range(n), 2)
-    if progress is not None:
-        pairs = progress(pairs, total=n * (n - 1) // 2)
+    rows = range(n - 1)
     D = np.zeros((n, n), dtype=np.float64)
-    for i, j in pairs:
-        d = 0.5 * (_directed(clouds[i], clouds[j], trees[j], diags[j], int(iterations))
-                   + _directed(clouds[j], clouds[i], trees[i], diags[i], int(iterations)))
-        D[i, j] = D[j, i] = d
+    if workers == 1 or n < MIN_SHAPES_FOR_WORKERS:
+        _row_setup(clouds, int(iterations))
+        results = map(_row, rows)
+        pool = None
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_row_setup, initargs=(clouds, int(iterations)))
+        # row i holds n - 1 - i pairs: handed out in order, the long ones go first and no worker
+        # is left with a long one at the end
+        results = pool.map(_row, rows, chunksize=1)
+    try:
+        if progress is not None:
+            results = progress(results, total=len(rows))
+        for i, values in zip(rows, results):
+            D[i, i + 1:] = D[i + 1:, i] = values
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        else:
+            _ROW_STATE.clear()
     return D
+
+
+# The clouds of the matrix being computed, in this process (set once per worker).
+_ROW_STATE: dict = {}
+
+
+def _row_setup(clouds, iterations: int) -> None:
+    _ROW_STATE.update(clouds=clouds, trees=[cKDTree(p) for p in clouds],
+                      diags=[_diagonal("points", p) for p in clouds], iterations=iterations)
+
+
+def _row(i: int) -> np.ndarray:
+    """Dissimilarities of shape ``i`` to every shape after it."""
+    c, t, d, it = (_ROW_STATE[k] for k in ("clouds", "trees", "diags", "iterations"))
+    return np.array([0.5 * (_directed(c[i], c[j], t[j], d[j], it) + _directed(c[j], c[i], t[i], d[i], it))
+                     for j in range(i + 1, len(c))])
 
 
 def _check_dissimilarity(dissimilarity) -> np.ndarray:

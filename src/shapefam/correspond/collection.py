@@ -87,6 +87,10 @@ class CollectionModel:
         across groups within 5 % of the diagonal: 72.0 % against 64.6 % fuzzy, the chained fuzzy
         maps blur corners inwards) or by its whole fuzzy correspondence.
     seed : int
+    workers : int
+        Processes for the shape-to-shape dissimilarity matrix, quadratic in the shapes
+        (:func:`~shapefam.correspond.clustering.dissimilarity_matrix`; 40 chairs: 38.4 s in one
+        process, 20.5 s with two workers); the results do not depend on it.
 
     Attributes (after ``fit``)
     --------------------------
@@ -100,8 +104,9 @@ class CollectionModel:
     """
 
     def __init__(self, config: DeformationConfig | None = None, *, groups=None, preference: float | None = None,
-                 part_counts=None, top_assignment: str = "hard", seed: int = 0):
+                 part_counts=None, top_assignment: str = "hard", seed: int = 0, workers: int = 1):
         self.config = config
+        self.workers = workers
         self.part_counts = part_counts
         self.top_assignment = top_assignment
         self.groups = groups
@@ -122,7 +127,7 @@ class CollectionModel:
         rng = np.random.default_rng(self.seed)
         sub = [s.points[rng.choice(len(s.points), min(CLUSTER_POINTS, len(s.points)), replace=False)]
                for s in samples]
-        self.dissimilarity_ = dissimilarity_matrix(sub) if n > 1 else np.zeros((1, 1))
+        self.dissimilarity_ = dissimilarity_matrix(sub, workers=self.workers) if n > 1 else np.zeros((1, 1))
         if self.groups is not None:
             g = np.asarray(self.groups, dtype=np.int64)
             if g.shape != (n,) or g.min() < 0:
