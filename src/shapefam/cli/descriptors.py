@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 def register(subparsers) -> None:
     from shapefam.datasets.families import FAMILIES
 
-    p = subparsers.add_parser("descriptors", help="learned local shape descriptors (views, compute, match)",
+    p = subparsers.add_parser("descriptors", help="learned local shape descriptors (views, compute, match, segment, scans)",
                               description="Multi-view learned point descriptors (docs/descriptors.md).")
     sub = p.add_subparsers(dest="descriptors_command", metavar="ACTION")
     v = sub.add_parser("views", help="render the local views of a generated collection (resumable)")
