@@ -16,6 +16,7 @@ out/bench_cache/ (resumable).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import logging
 import platform
@@ -34,18 +35,15 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 
 
-def _descriptors(method, shapes, posed, describer):
-    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+# the table's names for the segmenter's descriptor kinds
+METHODS = {"learned": "learned", "hand-crafted (spin + PCA + SDF)": "hand-crafted", "learned + hand-crafted": "both"}
 
-    out = []
-    for s, p in zip(shapes, posed):
-        parts = []
-        if "learned" in method:
-            parts.append(describer.describe_views(s.views))
-        if "hand-crafted" in method:
-            parts.append(handcrafted_descriptors(p, s.points))
-        out.append(np.concatenate(parts, axis=1))
-    return out
+
+def _descriptors(method, shapes, posed, describer):
+    from shapefam.descriptors.segment import point_descriptors
+
+    return [point_descriptors(METHODS[method], p, s.points, describer=describer, views=s.views)
+            for s, p in zip(shapes, posed)]
 
 
 def _pictures(family, shapes, predictions, path, count=5):
@@ -88,7 +86,7 @@ def main(argv=None) -> int:
     half = len(shapes) // 2
     names = posed[0].label_names
 
-    methods = ["learned", "hand-crafted (spin + PCA + SDF)", "learned + hand-crafted"]
+    methods = list(METHODS)
     rows, pictures = {}, {}
     for method in methods:
         t0 = time.perf_counter()
@@ -157,10 +155,8 @@ def main(argv=None) -> int:
 
 def _with_smoothness(seg, smoothness):
     """The trained segmenter with another graph-cut smoothness (the classifier is shared)."""
-    from shapefam.descriptors.segment import DescriptorSegmenter
-
-    other = DescriptorSegmenter(replace(seg.config, smoothness=smoothness), seg.label_names)
-    other.boost_, other.num_labels_, other.dim_ = seg.boost_, seg.num_labels_, seg.dim_
+    other = copy.copy(seg)
+    other.config = replace(seg.config, smoothness=smoothness)
     return other
 
 

@@ -37,16 +37,8 @@ SCORES = ("cut_discrepancy", "hamming", "rand_index", "gce", "lce")
 HEAD = ("CD", "HD", "1-RI", "GCE", "LCE")
 
 
-def _describe(kind, describer, shape, points, faces, views=None):
-    from shapefam.descriptors.handcrafted import handcrafted_descriptors
-
-    parts = []
-    if kind in ("learned", "learned + hand-crafted"):
-        parts.append(describer.describe_views(views) if views is not None
-                     else describer.describe(shape.mesh, points, faces))
-    if kind in ("hand-crafted", "learned + hand-crafted"):
-        parts.append(handcrafted_descriptors(shape, points))
-    return np.concatenate(parts, axis=1)
+# the table's names for the segmenter's descriptor kinds
+KINDS = {"learned": "learned", "hand-crafted": "hand-crafted", "learned + hand-crafted": "both"}
 
 
 def _picture(rows, path):
@@ -85,7 +77,7 @@ def main(argv=None) -> int:
 
     from shapefam.datasets import psb
     from shapefam.descriptors.describe import load_describer
-    from shapefam.descriptors.segment import DescriptorSegmenter, label_components
+    from shapefam.descriptors.segment import DescriptorSegmenter, label_components, point_descriptors
     from shapefam.eval.segmentation import (SegmentationScorer, aggregate_psb_scores, every_face_segmentation,
                                             single_segment)
     from shapefam.geometry.sampling import points_at, sample_faces
@@ -94,12 +86,13 @@ def main(argv=None) -> int:
     torch.set_num_threads(args.threads)
     describer = load_describer(args.family)
     _, train, posed = held_out_views(describer, args.family, 3000, 40)  # benchmarks/segmentation.py's shapes
-    kinds = ("learned", "hand-crafted", "learned + hand-crafted")
+    kinds = tuple(KINDS)
     segmenters = {}
     for kind in kinds:
-        descs = [_describe(kind, describer, p, s.points, s.faces, s.views) for s, p in zip(train, posed)]
+        descs = [point_descriptors(KINDS[kind], p, s.points, describer=describer, views=s.views)
+                 for s, p in zip(train, posed)]
         segmenters[kind] = DescriptorSegmenter(label_names=posed[0].label_names,
-                                               descriptor=f"{'both' if '+' in kind else kind}:{args.family}").fit(
+                                               descriptor=f"{KINDS[kind]}:{args.family}").fit(
             descs, [s.labels for s in train])
     log.info("segmenters trained on %d generated %s", len(train), args.family)
     if args.save:
@@ -124,7 +117,8 @@ def main(argv=None) -> int:
         segs = {"a person's segments": humans[0]}
         for kind in kinds:
             t0 = time.perf_counter()
-            labels = segmenters[kind].segment(mesh, points, _describe(kind, describer, shape, points, faces))
+            labels = segmenters[kind].segment(mesh, points, point_descriptors(KINDS[kind], shape, points, faces,
+                                                                              describer=describer))
             pieces = label_components(mesh, labels)
             t_label += time.perf_counter() - t0
             rows[f"{kind}: labels as segments"].append((category, scorer.scores(labels, humans)))

@@ -120,3 +120,31 @@ def test_label_components_split_one_label_into_its_separate_pieces():
     box = trimesh.creation.box().subdivide()
     two = (np.asarray(box.triangles_center)[:, 0] > 0).astype(int)
     assert len(np.unique(label_components(box, two))) == 2
+
+
+def test_point_descriptors_put_the_kinds_side_by_side():
+    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+    from shapefam.descriptors.segment import point_descriptors
+    from shapefam.shape import Shape
+
+    mesh = trimesh.creation.box().subdivide()
+    shape = Shape(mesh=mesh)
+    pts = np.asarray(mesh.triangles_center[:5])
+
+    class Describer:  # stands in for a network: one column, the point's height
+        def describe(self, mesh, points, faces=None):
+            return np.asarray(points)[:, 1:2]
+
+        def describe_views(self, views):
+            return np.full((len(views), 1), 7.0)
+
+    hand = point_descriptors("hand-crafted", shape, pts)
+    np.testing.assert_array_equal(hand, handcrafted_descriptors(shape, pts))
+    both = point_descriptors("both", shape, pts, describer=Describer())
+    np.testing.assert_array_equal(both, np.column_stack([pts[:, 1], hand]))
+    rendered = point_descriptors("learned", shape, pts, describer=Describer(), views=np.zeros((5, 9, 4, 4)))
+    np.testing.assert_array_equal(rendered, np.full((5, 1), 7.0))
+    with pytest.raises(InputError, match="kind"):
+        point_descriptors("spin", shape, pts)
+    with pytest.raises(InputError, match="describer"):
+        point_descriptors("learned", shape, pts)

@@ -157,10 +157,9 @@ def segmentation_part(out: Path, family: str = "airplanes", train=range(3000, 30
     from shapefam.datasets.families import make_shape
     from shapefam.datasets.families.scan import partial_scan
     from shapefam.descriptors.describe import load_describer, shipped_describers
-    from shapefam.descriptors.handcrafted import handcrafted_descriptors
     from shapefam.descriptors.plots import correspondence_png, labelled_shapes_png
     from shapefam.descriptors.scans import describe_point_cloud
-    from shapefam.descriptors.segment import DescriptorSegmenter
+    from shapefam.descriptors.segment import DescriptorSegmenter, point_descriptors
     from shapefam.eval.correspondence import nearest_in_descriptor_space
     from shapefam.geometry.sampling import points_at, sample_faces
 
@@ -172,8 +171,7 @@ def segmentation_part(out: Path, family: str = "airplanes", train=range(3000, 30
         posed = make_shape(family, seed, rotate="so3")
         faces, bary = sample_faces(posed.mesh, points, np.random.default_rng(seed))
         pts = points_at(posed.mesh, faces, bary)
-        both = np.concatenate([describer.describe(posed.mesh, pts, faces), handcrafted_descriptors(posed, pts)], 1)
-        return posed, faces, pts, both
+        return posed, faces, pts, point_descriptors("both", posed, pts, faces, describer=describer)
 
     train_data = [described(s) for s in train]
     seg = DescriptorSegmenter(label_names=train_data[0][0].label_names).fit(

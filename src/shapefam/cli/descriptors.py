@@ -24,6 +24,7 @@ log = logging.getLogger(__name__)
 
 def register(subparsers) -> None:
     from shapefam.datasets.families import FAMILIES
+    from shapefam.descriptors.segment import DESCRIPTOR_KINDS
 
     p = subparsers.add_parser("descriptors", help="learned local shape descriptors (views, compute, match, segment, scans)",
                               description="Multi-view learned point descriptors (docs/descriptors.md).")
@@ -63,7 +64,7 @@ def register(subparsers) -> None:
     t = sub.add_parser("segmenter", help="train a mesh labeller (JointBoost + graph cuts) on a labelled collection")
     t.add_argument("collection", help="a collection folder (shapefam collection make) whose meshes carry labels")
     t.add_argument("--model", default="chairs", help="descriptor network file, or a shipped family name")
-    t.add_argument("--descriptor", default="learned", choices=("learned", "hand-crafted", "both"),
+    t.add_argument("--descriptor", default="learned", choices=DESCRIPTOR_KINDS,
                    help="what describes the points: learned segmented real meshes (the PSB) best, both "
                         "labelled held-out generated shapes best (docs/descriptors.md)")
     t.add_argument("--points", type=int, default=256, help="surface samples per training shape (thesis: 256)")
@@ -149,17 +150,15 @@ def _match(args) -> int:
 def _describe_with(kind: str, model: str):
     """A ``describe(shape, faces, points, seed)`` for the segmenter's descriptor kind."""
     from shapefam.descriptors.describe import load_describer
-    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+    from shapefam.descriptors.segment import point_descriptors
 
     describer = load_describer(model) if kind in ("learned", "both") else None
 
     def describe(shape, faces, points, seed):
-        parts = []
-        if describer is not None:
-            parts.append(describer.describe(shape.mesh, points, faces, seed=seed))
-        if kind in ("hand-crafted", "both"):
-            parts.append(handcrafted_descriptors(shape, points))
-        return np.concatenate(parts, axis=1)
+        if describer is not None:  # rendered with this seed, as `descriptors compute` does
+            views = describer.render(shape.mesh, points, faces, seed=seed)
+            return point_descriptors(kind, shape, points, describer=describer, views=views)
+        return point_descriptors(kind, shape, points)
 
     return describe
 
@@ -192,13 +191,13 @@ def _segmenter(args) -> int:
 
 
 def _segment(args) -> int:
-    from shapefam.descriptors.segment import load_segmenter
+    from shapefam.descriptors.segment import DESCRIPTOR_KINDS, load_segmenter
     from shapefam.errors import InputError
     from shapefam.io import write_seg
 
     seg = load_segmenter(args.segmenter)
     kind, _, model = (seg.descriptor or "").partition(":")
-    if kind not in ("learned", "hand-crafted", "both"):
+    if kind not in DESCRIPTOR_KINDS:
         raise InputError(f"the segmenter does not say what described its points ({seg.descriptor!r})",
                          path=args.segmenter, field="descriptor")
     shape, faces, points = _samples(args.mesh, args.points, args.seed)

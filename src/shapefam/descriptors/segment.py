@@ -24,8 +24,12 @@ from scipy.spatial import cKDTree
 from shapefam.errors import InputError, check_array
 from shapefam.io.atomic import atomic_open
 
-__all__ = ["SegmenterConfig", "DescriptorSegmenter", "face_probabilities", "label_components", "load_segmenter",
-           "shipped_segmenters"]
+__all__ = ["SegmenterConfig", "DescriptorSegmenter", "DESCRIPTOR_KINDS", "point_descriptors", "face_probabilities",
+           "label_components", "load_segmenter", "shipped_segmenters"]
+
+# What describes a segmenter's points: a learned network, the hand-crafted set (spin images,
+# PCA, shape diameter), or both side by side.
+DESCRIPTOR_KINDS = ("learned", "hand-crafted", "both")
 
 FILE_KIND = "descriptor-segmenter"
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "models" / "segmenters"
@@ -66,6 +70,26 @@ class SegmenterConfig:
             raise InputError(f"must lie in (0, 1], got {self.shrinkage!r}", field="shrinkage")
         if not self.smoothness >= 0:
             raise InputError(f"must be >= 0, got {self.smoothness!r}", field="smoothness")
+
+
+def point_descriptors(kind: str, shape, points, faces=None, *, describer=None, views=None) -> np.ndarray:
+    """(n, d) descriptors of surface ``points`` of a mesh ``shape`` for a segmenter of ``kind``
+    (:data:`DESCRIPTOR_KINDS`). The learned part needs ``describer`` (a
+    :class:`~shapefam.descriptors.describe.PointDescriber`); it reads ``views`` when they are
+    already rendered (a view set's), else renders them at ``points`` (on ``faces``)."""
+    from shapefam.descriptors.handcrafted import handcrafted_descriptors
+
+    if kind not in DESCRIPTOR_KINDS:
+        raise InputError(f"unknown descriptor kind {kind!r}; choose from {DESCRIPTOR_KINDS}", field="kind")
+    parts = []
+    if kind in ("learned", "both"):
+        if describer is None:
+            raise InputError(f"{kind!r} descriptors need a describer", field="describer")
+        parts.append(describer.describe_views(views) if views is not None
+                     else describer.describe(shape.mesh, points, faces))
+    if kind in ("hand-crafted", "both"):
+        parts.append(handcrafted_descriptors(shape, points))
+    return np.concatenate(parts, axis=1)
 
 
 def face_probabilities(mesh, points, probabilities, *, neighbours: int = 3) -> np.ndarray:
