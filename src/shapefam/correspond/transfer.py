@@ -11,9 +11,10 @@ from shapefam.errors import InputError
 from shapefam.shape import Shape
 
 DEFAULT_VOTES = 5
-# Chosen on other collections than the benchmark's (make_collection(F, 12, seed=1), automatic
-# groups): the labelling of chairs / airplanes went from 92.4 / 91.6 % (the vote) to 97.0 / 96.4 %
-# at 8 and 97.3 / 97.4 % at 16, and 32 or 64 added at most 0.15 points.
+# Chosen on other collections than benchmarks/correspond.py's (benchmarks/correspond_smoothness.py:
+# make_collection(F, 12, seed=1), automatic groups): the labelling of chairs / airplanes went from
+# 92.4 / 91.6 % (the vote) to 97.0 / 96.4 % at 8 and 97.3 / 97.4 % at 16; 32 or 64 added at most
+# 0.1 points.
 DEFAULT_SMOOTHNESS = 16.0
 
 
